@@ -126,7 +126,11 @@ class RosHarness:
             extra += ['--params-file', str(pfile)]
         if extra:
             argv += ['--ros-args', *extra]
-        p = NodeProcess(name, argv, self.env, self.log_dir / f'{name}.log')
+        return self.start_argv(name, argv)
+
+    def start_argv(self, name: str, argv: list) -> NodeProcess:
+        """Start any command line in this test's ROS environment (e.g. a colcon-installed file)."""
+        p = NodeProcess(name, [str(a) for a in argv], self.env, self.log_dir / f'{name}.log')
         self.processes.append(p)
         return p
 
