@@ -1,1 +1,41 @@
-"""exo_controller."""
+"""exo_controller: joint control laws, single-joint softening and smoothing, cable allocation.
+
+Control side (paper 001, paper 002 Eq. 11): `Vsdh` (Eq. 19 / 51) with `PlaneConstraint`,
+`PdGravity`, `ComputedTorque`, `PositionStream`, `VirtualSpringDamper` (Eqs. 1-5), HTF
+smoothing (Eqs. 7-9), `JointTrajectoryReference`, and `JointControlLoop`, the per-cycle logic
+of the joint_controller node. The cable allocator's names are re-exported when present.
+"""
+from .computed_torque import ComputedTorque
+from .errors import ControllerError, ControllerInputError
+from .htf import HTF_STEPS, HtfSmoother, htf_argument, htf_arguments, htf_fraction, htf_interval, htf_ramp
+from .joint_control import (GoalInput, JointCommand, JointControlLoop, Law, LoopParams, Mode,
+                            RejectedInput, StateInput, TrajectoryInput)
+from .pd_gravity import PdGravity
+from .position_stream import PositionCommand, PositionStream
+from .reference import JointTrajectoryReference, ReferenceSample
+from .safety import HoldLaw, clamp_effort, clamp_position, clamp_velocity
+from .vsd import VirtualSpringDamper, VsdParams, simulate_vsd_joint, vsd_transfer_function
+from .vsdh import LAMBDA_MODES, PlaneConstraint, Vsdh, VsdhTerms
+
+__all__ = [
+    'ComputedTorque', 'ControllerError', 'ControllerInputError',
+    'HTF_STEPS', 'HtfSmoother', 'htf_argument', 'htf_arguments', 'htf_fraction', 'htf_interval',
+    'htf_ramp',
+    'GoalInput', 'JointCommand', 'JointControlLoop', 'Law', 'LoopParams', 'Mode',
+    'RejectedInput', 'StateInput', 'TrajectoryInput',
+    'PdGravity', 'PositionCommand', 'PositionStream', 'JointTrajectoryReference',
+    'ReferenceSample', 'HoldLaw', 'clamp_effort', 'clamp_position', 'clamp_velocity',
+    'VirtualSpringDamper', 'VsdParams', 'simulate_vsd_joint', 'vsd_transfer_function',
+    'LAMBDA_MODES', 'PlaneConstraint', 'Vsdh', 'VsdhTerms',
+]
+
+# The cable allocator's modules (helper C's); optional so this package imports without them.
+for _module in ('tension', 'feasibility', 'reaction'):
+    try:
+        _mod = __import__(f'{__name__}.{_module}', fromlist=['__all__'])
+    except Exception:  # a missing or broken allocator module must not break the control laws
+        continue
+    for _name in getattr(_mod, '__all__', ()):
+        globals()[_name] = getattr(_mod, _name)
+        __all__.append(_name)
+del _module

@@ -1,0 +1,453 @@
+"""The joint controller's per-cycle logic, without ROS: `JointControlLoop`.
+
+The `joint_controller` node only converts messages and calls this class; an offline replay
+calls it the same way with recorded inputs. One time base for everything: `now_s`, seconds on
+a monotonic clock (the node uses its steady clock).
+
+Each `step(now_s, state=None, reference=None)` first takes the new inputs given (a
+`StateInput`; a `TrajectoryInput`, `GoalInput` or `RejectedInput`), then:
+
+1. no valid joint state ever received -> no command, diagnostics ERROR;
+2. picks the mode: *track* (the law on the reference) or *hold* (the safe law: hold the
+   latched measured position with gravity compensation, `safety.HoldLaw`). Hold when
+   - there is no reference yet (level OK: nothing to do),
+   - the state is stale (older than `command_timeout_s` by receive time) or the last state
+     input was invalid (non-finite, wrong size/joints) -> ERROR; the law resumes when a fresh
+     valid state arrives,
+   - the reference was rejected (malformed, non-finite, wrong joints, collinear VSDH plane)
+     or is stale -> ERROR, until a new valid reference arrives.
+   A trajectory is stale when its time origin (header stamp) already lay more than
+   `command_timeout_s` in the past when it arrived (an old plan, e.g. a transient-local
+   leftover, is never started half-way), and, if `reference_timeout_s > 0` (streaming
+   references), when no reference arrived for that long. After its last point a trajectory
+   holds that point with the law (a planned stop, not a fault);
+3. torque laws: law torque -> per-joint VSD softening (track mode) -> clamp to the URDF
+   effort limits (WARN naming the joints) -> HTF smoothing of every step, and an HTF ramp at
+   each change of mode and from zero at the first command or after a state fault, so a joint
+   never jumps; `position` law: reference streamed at `stream_rate_hz`, clamped to the joint
+   and velocity limits.
+"""
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass, fields
+from typing import Any, Mapping, Optional, Sequence, Union
+
+import numpy as np
+
+from exo_msgs_py.conversions import Level, Status
+
+from .computed_torque import ComputedTorque
+from .errors import ControllerError, ControllerInputError
+from .htf import HtfSmoother
+from .pd_gravity import PdGravity, joint_gains
+from .position_stream import PositionStream
+from .reference import JointTrajectoryReference
+from .safety import HoldLaw, check_vector, clamp_effort
+from .vsd import VirtualSpringDamper, VsdParams
+from .vsdh import LAMBDA_MODES, Vsdh
+
+__all__ = ['Law', 'Mode', 'LoopParams', 'PARAMETERS', 'StateInput', 'TrajectoryInput', 'GoalInput',
+           'RejectedInput', 'JointCommand', 'JointControlLoop']
+
+STATUS_NAME = 'joint_controller'
+
+
+class Law(str, enum.Enum):
+    VSDH = 'vsdh'
+    PD_GRAVITY = 'pd_gravity'
+    COMPUTED_TORQUE = 'computed_torque'
+    POSITION = 'position'
+
+
+class Mode(str, enum.Enum):
+    TRACK = 'track'
+    HOLD = 'hold'
+
+
+@dataclass(frozen=True)
+class LoopParams:
+    """Everything the loop needs besides the robot; gains are per joint (n,) or scalars."""
+
+    law: str = 'computed_torque'
+    pd_kp: Sequence[float] = (100.0,)
+    pd_kd: Sequence[float] = (10.0,)
+    ct_kp: Sequence[float] = (100.0,)
+    ct_kd: Sequence[float] = (20.0,)
+    vsdh_damping: Sequence[float] = (2.0,)
+    vsdh_stiffness: Sequence[float] = (400.0, 400.0, 400.0)
+    lambda_mode: str = 'constraint'
+    lambda_gain: float = 50.0
+    plane_omega_rad_s: float = 30.0
+    plane_zeta: float = 1.0
+    hold_kp: Sequence[float] = (50.0,)
+    hold_kd: Sequence[float] = (5.0,)
+    htf_steps: int = 10
+    htf_step_threshold_nm: float = 0.5
+    vsd_enabled: Sequence[bool] = (False,)
+    vsd_j_m: float = 0.05
+    vsd_b_m: float = 0.3
+    vsd_k_s: float = 10.0
+    vsd_b_s: float = 1.012
+    rate_hz: float = 200.0
+    command_timeout_s: float = 0.25
+    reference_timeout_s: float = 0.0
+    stream_rate_hz: float = 20.0
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any]) -> 'LoopParams':
+        """From a flat mapping of node parameter names (`PARAMETERS`) or field names."""
+        known = {f.name for f in fields(cls)}
+        conv = {}
+        for k, v in values.items():
+            name = PARAMETERS.get(k, k)
+            if name not in known:
+                raise ControllerInputError(f'unknown joint controller parameter {k!r}')
+            conv[name] = tuple(v) if isinstance(v, (list, tuple, np.ndarray)) else v
+        return cls(**conv)
+
+
+# node parameter name -> LoopParams field (the node's YAML uses the dotted names)
+PARAMETERS = {
+    'law': 'law',
+    'pd_gravity.kp': 'pd_kp', 'pd_gravity.kd': 'pd_kd',
+    'computed_torque.kp': 'ct_kp', 'computed_torque.kd': 'ct_kd',
+    'vsdh.damping': 'vsdh_damping', 'vsdh.stiffness': 'vsdh_stiffness',
+    'vsdh.lambda_mode': 'lambda_mode', 'vsdh.lambda_gain': 'lambda_gain',
+    'vsdh.plane_omega': 'plane_omega_rad_s', 'vsdh.plane_zeta': 'plane_zeta',
+    'hold.kp': 'hold_kp', 'hold.kd': 'hold_kd',
+    'htf_steps': 'htf_steps', 'htf_step_threshold': 'htf_step_threshold_nm',
+    'vsd.enabled': 'vsd_enabled', 'vsd.j_m': 'vsd_j_m', 'vsd.b_m': 'vsd_b_m',
+    'vsd.k_s': 'vsd_k_s', 'vsd.b_s': 'vsd_b_s',
+    'rate_hz': 'rate_hz', 'command_timeout': 'command_timeout_s',
+    'reference_timeout': 'reference_timeout_s', 'stream_rate_hz': 'stream_rate_hz',
+}
+
+
+@dataclass(frozen=True)
+class StateInput:
+    """A measured joint state in robot joint order: q [rad], v [rad/s] (None if not measured)."""
+
+    q: Any
+    v: Any
+    received_s: float
+    names: Optional[Sequence[str]] = None
+
+
+@dataclass(frozen=True)
+class TrajectoryInput:
+    """A trajectory whose time 0 is at `start_s` (loop time base), received at `received_s`."""
+
+    trajectory: JointTrajectoryReference
+    start_s: float
+    received_s: float
+
+
+@dataclass(frozen=True)
+class GoalInput:
+    """A Cartesian goal point (3,) [m] for VSDH."""
+
+    point: Any
+    received_s: float
+
+
+@dataclass(frozen=True)
+class RejectedInput:
+    """A reference or state message that failed validation at the edge (e.g. MessageError)."""
+
+    what: str          # 'reference' or 'state'
+    reason: str
+    received_s: float
+
+
+@dataclass(frozen=True)
+class JointCommand:
+    """What to publish on joint_command; the filled fields say the interface."""
+
+    names: tuple
+    effort: Optional[np.ndarray] = None
+    position: Optional[np.ndarray] = None
+    velocity: Optional[np.ndarray] = None
+    mode: Mode = Mode.TRACK
+
+
+def _robot_array(values, n: int, field_name: str) -> np.ndarray:
+    arr = np.asarray(values, dtype=float)
+    if arr.size == 1:
+        arr = np.full(n, float(arr.reshape(-1)[0]))
+    return joint_gains(arr, n, field_name)
+
+
+class JointControlLoop:
+    """Reference selection, staleness, hold, law, VSD, clamp and HTF for one arm."""
+
+    def __init__(self, robot, params: LoopParams = LoopParams()) -> None:
+        self.robot = robot
+        self.n = n = robot.nq
+        self.names = tuple(robot.joint_names)
+        try:
+            self.law = Law(params.law)
+        except ValueError:
+            raise ControllerInputError(
+                f'law={params.law!r} is not one of {[x.value for x in Law]}') from None
+        for name in ('rate_hz', 'command_timeout_s'):
+            val = getattr(params, name)
+            if not (isinstance(val, (int, float)) and math.isfinite(val) and val > 0.0):
+                raise ControllerInputError(f'{name}={val} must be finite and > 0')
+        if not (math.isfinite(params.reference_timeout_s) and params.reference_timeout_s >= 0.0):
+            raise ControllerInputError(f'reference_timeout_s={params.reference_timeout_s} must be >= 0')
+        self.params = params
+        self.hold_law = HoldLaw(robot, _robot_array(params.hold_kp, n, 'hold_kp'),
+                                _robot_array(params.hold_kd, n, 'hold_kd'))
+        self.vsdh: Optional[Vsdh] = None
+        self.tracker = None
+        if self.law is Law.VSDH:
+            if params.lambda_mode not in LAMBDA_MODES:
+                raise ControllerInputError(f'lambda_mode={params.lambda_mode!r} is not one of {LAMBDA_MODES}')
+            stiff = np.asarray(params.vsdh_stiffness, dtype=float)
+            if stiff.size == 1:
+                stiff = np.full(3, float(stiff.reshape(-1)[0]))
+            self.vsdh = Vsdh(robot, _robot_array(params.vsdh_damping, n, 'vsdh_damping'), stiff,
+                             params.lambda_mode, params.lambda_gain, params.plane_omega_rad_s,
+                             params.plane_zeta)
+        elif self.law is Law.PD_GRAVITY:
+            self.tracker = PdGravity(robot, _robot_array(params.pd_kp, n, 'pd_gravity.kp'),
+                                     _robot_array(params.pd_kd, n, 'pd_gravity.kd'))
+        elif self.law is Law.COMPUTED_TORQUE:
+            self.tracker = ComputedTorque(robot, _robot_array(params.ct_kp, n, 'computed_torque.kp'),
+                                          _robot_array(params.ct_kd, n, 'computed_torque.kd'))
+        self.stream = PositionStream(robot, params.stream_rate_hz) if self.law is Law.POSITION else None
+        vsd_on = np.asarray(params.vsd_enabled, dtype=bool).reshape(-1)
+        if vsd_on.size == 1:
+            vsd_on = np.full(n, bool(vsd_on[0]))
+        if vsd_on.size != n:
+            raise ControllerInputError(f'vsd_enabled has {vsd_on.size} values but the robot has {n} joints')
+        self.vsd = VirtualSpringDamper(n, VsdParams(j_m=params.vsd_j_m, b_m=params.vsd_b_m,
+                                                    k_s=params.vsd_k_s, b_s=params.vsd_b_s),
+                                       enabled=vsd_on)
+        self.htf = HtfSmoother(n, int(params.htf_steps), params.htf_step_threshold_nm)
+        # state
+        self._q: Optional[np.ndarray] = None
+        self._v: Optional[np.ndarray] = None
+        self._state_s: float = -math.inf
+        self._state_error: Optional[str] = None
+        self._ref: Optional[Union[TrajectoryInput, GoalInput]] = None
+        self._ref_error: Optional[str] = None
+        self._plane_pending = False
+        self._plane_target: Optional[np.ndarray] = None
+        self._mode: Optional[Mode] = None
+        self._q_hold: Optional[np.ndarray] = None
+        self._last_step_s: Optional[float] = None
+        self._last_output: Optional[np.ndarray] = None
+        self._was_state_fault = True
+
+    # -- inputs --------------------------------------------------------------------------
+    def set_state(self, state: StateInput) -> None:
+        try:
+            if state.names is not None and tuple(state.names) != self.names:
+                raise ControllerInputError(f'state joint names {list(state.names)} are not '
+                                           f'{list(self.names)}')
+            q = check_vector(state.q, self.n, 'joint_states.position')
+            if state.v is None:
+                if self.law is not Law.POSITION:
+                    raise ControllerInputError('joint_states.velocity is empty; torque laws need it')
+                v = np.zeros(self.n)
+            else:
+                v = check_vector(state.v, self.n, 'joint_states.velocity')
+        except ControllerError as err:
+            self._state_error = str(err)
+            return
+        self._q, self._v, self._state_s, self._state_error = q, v, float(state.received_s), None
+
+    def set_reference(self, ref: Union[TrajectoryInput, GoalInput, RejectedInput]) -> None:
+        if isinstance(ref, RejectedInput):
+            if ref.what == 'state':
+                self._state_error = ref.reason
+            else:
+                self._ref, self._ref_error = None, f'reference rejected: {ref.reason}'
+            return
+        try:
+            if isinstance(ref, TrajectoryInput):
+                traj = ref.trajectory
+                if traj.n != self.n:
+                    raise ControllerInputError(f'trajectory has {traj.n} joints but the robot has {self.n}')
+                if traj.joint_names is not None and tuple(traj.joint_names) != self.names:
+                    raise ControllerInputError(f'trajectory joint names {list(traj.joint_names)} '
+                                               f'are not {list(self.names)}')
+                lateness = ref.received_s - (ref.start_s + traj.start_s)
+                if lateness > self.params.command_timeout_s:
+                    raise ControllerInputError(
+                        f'stale trajectory: it started {lateness:.3f} s before it arrived '
+                        f'(command_timeout {self.params.command_timeout_s} s)')
+                if self.law is Law.VSDH:
+                    p_end = self.robot.end_point(traj.positions[-1])
+                    self._plane_target = p_end
+                    self.vsdh.set_goal(p_end)
+            elif isinstance(ref, GoalInput):
+                point = check_vector(ref.point, 3, 'goal_point')
+                if self.law is not Law.VSDH:
+                    raise ControllerInputError(f'goal_point is used by law vsdh only, not {self.law.value}')
+                self._plane_target = point
+                self.vsdh.set_goal(point)
+            else:
+                raise ControllerInputError(f'unknown reference type {type(ref).__name__}')
+        except ControllerError as err:
+            self._ref, self._ref_error = None, str(err)
+            return
+        self._ref, self._ref_error = ref, None
+        self._plane_pending = self.law is Law.VSDH and self.vsdh.uses_plane
+
+    def ramp_in(self, tau_from=None) -> None:
+        """Ramp the output in from `tau_from` (default 0) along HTF, e.g. after drive enable."""
+        self.htf.ramp_from(np.zeros(self.n) if tau_from is None else tau_from)
+
+    # -- the cycle -----------------------------------------------------------------------
+    def step(self, now_s: float, state: Optional[StateInput] = None,
+             reference: Optional[Union[TrajectoryInput, GoalInput, RejectedInput]] = None):
+        """One control cycle at `now_s`; returns (JointCommand or None, [Status])."""
+        if state is not None:
+            self.set_state(state)
+        if reference is not None:
+            self.set_reference(reference)
+        dt = (1.0 / self.params.rate_hz if self._last_step_s is None
+              else min(max(now_s - self._last_step_s, 1e-6), 10.0 / self.params.rate_hz))
+        self._last_step_s = now_s
+        values = {'law': self.law.value}
+        if self._q is None:
+            msg = self._state_error or 'no joint state received yet'
+            return None, [Status(STATUS_NAME, Level.ERROR, f'no valid joint state: {msg}; '
+                                 'publishing nothing', values=values)]
+        problems = []
+        level = Level.OK
+        state_age = now_s - self._state_s
+        state_fault = None
+        if self._state_error is not None:
+            state_fault = f'invalid joint state: {self._state_error}'
+        elif state_age > self.params.command_timeout_s:
+            state_fault = ('stale joint state: older than command_timeout '
+                           f'{self.params.command_timeout_s} s')
+        values['state_age_s'] = f'{state_age:.3f}'
+        ref_fault = self._ref_error
+        if ref_fault is None and self._ref is not None and self.params.reference_timeout_s > 0.0:
+            age = now_s - self._ref.received_s
+            if age > self.params.reference_timeout_s:
+                ref_fault = ('stale reference: none received for reference_timeout '
+                             f'{self.params.reference_timeout_s} s')
+                self._ref, self._ref_error = None, ref_fault
+        q = self._q
+        v = self._v if state_fault is None else np.zeros(self.n)
+        mode = Mode.TRACK
+        if state_fault is not None:
+            mode = Mode.HOLD
+            problems.append(state_fault)
+            level = Level.ERROR
+        if ref_fault is not None:
+            mode = Mode.HOLD
+            problems.append(ref_fault)
+            level = Level.ERROR
+        elif self._ref is None:
+            mode = Mode.HOLD
+            problems.append('no reference: holding position')
+        target = None
+        if mode is Mode.TRACK:
+            try:
+                target = self._target(now_s, q)
+            except ControllerError as err:
+                self._ref, self._ref_error = None, f'reference rejected: {err}'
+                mode, level = Mode.HOLD, Level.ERROR
+                problems.append(self._ref_error)
+        entering = mode is not self._mode
+        if mode is Mode.HOLD and (entering or self._q_hold is None):
+            self._q_hold = q.copy()
+        values['mode'] = mode.value
+        if self.law is Law.POSITION:
+            cmd, extra_level = self._position_command(now_s, mode, target, entering, problems)
+        else:
+            cmd, extra_level = self._torque_command(now_s, dt, q, v, mode, target, entering,
+                                                    state_fault is not None, problems, values)
+        level = max(level, extra_level)
+        self._mode = mode
+        self._was_state_fault = state_fault is not None
+        message = '; '.join(problems) if problems else f'{mode.value}ing with {self.law.value}'
+        return cmd, [Status(STATUS_NAME, level, message, values=values)]
+
+    def _target(self, now_s: float, q: np.ndarray):
+        """The law's reference at `now_s`: (q_d, v_d, a_d) or a VSDH target point."""
+        ref = self._ref
+        if self.law is Law.VSDH:
+            if self._plane_pending:
+                self.vsdh.set_goal(self.vsdh.x_d, p_start=self.robot.end_point(q),
+                                   plane_target=self._plane_target)
+                self._plane_pending = False
+            if isinstance(ref, TrajectoryInput):
+                s = ref.trajectory.sample(now_s - ref.start_s)
+                return self.robot.end_point(s.q)
+            return None
+        if not isinstance(ref, TrajectoryInput):
+            raise ControllerInputError(f'law {self.law.value} needs a joint_trajectory')
+        s = ref.trajectory.sample(now_s - ref.start_s)
+        return s.q, s.v, s.a
+
+    def _position_command(self, now_s, mode, target, entering, problems):
+        if entering:
+            self.stream.reset()
+        if mode is Mode.HOLD:
+            q_d, v_d = self._q_hold, np.zeros(self.n)
+        else:
+            q_d, v_d = target[0], target[1]
+        out = self.stream.step(now_s, q_d, v_d)
+        if out is None:
+            return None, Level.OK
+        lvl = Level.OK
+        if np.any(out.clamped):
+            lvl = Level.WARN
+            problems.append('position/velocity clamped to the joint limits on '
+                            f'{[self.names[i] for i in np.flatnonzero(out.clamped)]}')
+        return JointCommand(self.names, position=out.position, velocity=out.velocity,
+                            mode=mode), lvl
+
+    def _torque_command(self, now_s, dt, q, v, mode, target, entering, state_fault, problems,
+                        values):
+        if mode is Mode.HOLD:
+            tau = self.hold_law.step(now_s, q, v, self._q_hold)
+        elif self.law is Law.VSDH:
+            tau = self.vsdh.step(now_s, q, v, target)
+            if self.vsdh.last is not None and self.vsdh.plane is not None:
+                values['plane_distance_m'] = f'{self.vsdh.last.plane_distance_m:.3e}'
+            values['goal_error_m'] = f'{float(np.linalg.norm(self.vsdh.last.dx)):.3e}'
+        else:
+            tau = self.tracker.step(now_s, q, v, *target)
+        if not np.all(np.isfinite(tau)):
+            problems.append('law produced a non-finite torque: holding')
+            self._ref, self._ref_error = None, 'law produced a non-finite torque'
+            tau = self.hold_law.step(now_s, q, v, q)
+            mode = Mode.HOLD
+        if mode is Mode.TRACK and np.any(self.vsd.enabled):
+            if entering:
+                self.vsd.reset(q, v, tau if self._last_output is None else self._last_output)
+            tau = self.vsd.step(tau, q, v, dt)
+        level = Level.OK
+        tau, clamped = clamp_effort(tau, self.robot.effort_limit)
+        if np.any(clamped):
+            level = Level.WARN
+            problems.append('effort clamped to the URDF limits on '
+                            f'{[self.names[i] for i in np.flatnonzero(clamped)]}')
+        if self._last_output is None:
+            self.htf.ramp_from(np.zeros(self.n))
+        elif entering or (self._was_state_fault and not state_fault):
+            self.htf.ramp_from(self._last_output)
+        out = self.htf.step(tau)
+        self._last_output = out
+        values['max_abs_effort_nm'] = f'{float(np.max(np.abs(out))):.3f}'
+        return JointCommand(self.names, effort=out, mode=mode), level
+
+    @property
+    def mode(self) -> Optional[Mode]:
+        """The mode of the last cycle (None before the first command)."""
+        return self._mode
+
+    @property
+    def reference_error(self) -> Optional[str]:
+        """Why the last reference was rejected (None while a valid one is in force)."""
+        return self._ref_error

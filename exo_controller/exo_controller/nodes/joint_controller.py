@@ -1,0 +1,232 @@
+"""joint_controller node: runs one control law for an arm on a timer at `rate_hz`.
+
+Subscribes `joint_states` (STATE), `joint_trajectory` (PLAN), `goal_point` (GOAL, VSDH);
+publishes `joint_command` (COMMAND: effort, or position + velocity for law `position`) and
+`diagnostics`. All per-cycle logic lives in `exo_controller.joint_control.JointControlLoop`;
+this module declares parameters, converts messages and wires topics. Defaults come from
+`config/joint_controller_<robot>.yaml` (installed to share/exo_controller/config); any
+parameter given at start overrides them. Deadlines use a monotonic clock (receive times);
+trajectory header stamps are ROS time and are mapped onto it at receipt.
+"""
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import rclpy
+import yaml
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PointStamped
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
+
+from exo_msgs_py import qos, topics
+from exo_msgs_py.conversions import (Level, Status, arrays_to_joint_state, joint_state_to_arrays,
+                                     point_stamped_to_array, statuses_to_diagnostic_array,
+                                     trajectory_to_arrays)
+from exo_msgs_py.errors import ExoError
+
+from exo_controller.errors import ControllerError
+from exo_controller.joint_control import (PARAMETERS, GoalInput, JointControlLoop, LoopParams,
+                                          RejectedInput, StateInput, TrajectoryInput)
+from exo_controller.reference import JointTrajectoryReference
+
+PACKAGE = 'exo_controller'
+
+# parameter -> description (every parameter of the node, declared in one place)
+DESCRIPTIONS = {
+    'law': 'control law: vsdh, pd_gravity, computed_torque or position',
+    'pd_gravity.kp': 'PD+gravity proportional gains per joint [N m/rad] (paper 002 Eq. 11)',
+    'pd_gravity.kd': 'PD+gravity derivative gains per joint [N m s/rad]',
+    'computed_torque.kp': 'computed-torque proportional gains per joint [1/s^2] (paper 002 Eq. 11)',
+    'computed_torque.kd': 'computed-torque derivative gains per joint [1/s]',
+    'vsdh.damping': 'VSDH joint damping C per joint [N m s/rad] (paper 001 Eq. 19)',
+    'vsdh.stiffness': 'VSDH stiffness K: 3 values Cartesian [N/m] or one per joint (joint side)',
+    'vsdh.lambda_mode': 'VSDH plane term: constraint (default), penalty, constant, none (Eq. 51)',
+    'vsdh.lambda_gain': 'lambda_d for lambda_mode constant or penalty (paper 001: 50)',
+    'vsdh.plane_omega': 'constraint mode: natural frequency of the plane-distance decay [rad/s]',
+    'vsdh.plane_zeta': 'constraint mode: damping ratio of the plane-distance decay',
+    'hold.kp': 'safe law: position gains per joint holding the latched position [N m/rad]',
+    'hold.kd': 'safe law: damping per joint [N m s/rad]',
+    'htf_steps': 'HTF ramp length N in cycles (paper 001 Eq. 9: 2, 4, 6, 8, 10; 0 = off)',
+    'htf_step_threshold': 'torque change per cycle [N m] that counts as a step to smooth',
+    'vsd.enabled': 'virtual spring-damper softening on/off per joint (paper 001 Eqs. 1-5)',
+    'vsd.j_m': 'VSD virtual motor inertia J_m [kg m^2]',
+    'vsd.b_m': 'VSD virtual motor damping B_m [N m s/rad]',
+    'vsd.k_s': 'VSD virtual spring stiffness k_s [N m/rad]',
+    'vsd.b_s': 'VSD virtual damper B_s [N m s/rad]',
+    'rate_hz': 'control loop rate [Hz]',
+    'command_timeout': 'a joint state older than this [s] (receive time), or a trajectory that '
+                       'started longer ago than this when it arrived, puts the arm into hold',
+    'reference_timeout': 'streaming references: hold if no reference arrived for this long [s] '
+                         '(0 = off: a trajectory is in force until its end, then its last point '
+                         'is held)',
+    'stream_rate_hz': 'law position: set-point rate to the drives [Hz] (paper 000: 20)',
+}
+
+
+def config_dir() -> Path:
+    """This package's config folder: the source tree, else the installed share folder."""
+    here = Path(__file__).resolve().parent.parent.parent / 'config'
+    if here.is_dir():
+        return here
+    from ament_index_python.packages import get_package_share_directory
+    return Path(get_package_share_directory(PACKAGE)) / 'config'
+
+
+def load_defaults(robot: str) -> dict:
+    """Flat {dotted name: value} from config/joint_controller_<robot>.yaml ({} if none)."""
+    path = config_dir() / f'joint_controller_{robot}.yaml'
+    if not path.is_file():
+        return {}
+    doc = yaml.safe_load(path.read_text()) or {}
+    params = next(iter(doc.values())).get('ros__parameters', {}) if doc else {}
+    flat = {}
+
+    def walk(prefix, node):
+        for k, v in node.items():
+            name = f'{prefix}{k}'
+            if isinstance(v, dict):
+                walk(name + '.', v)
+            else:
+                flat[name] = v
+    walk('', params)
+    return flat
+
+
+class JointController(Node):
+    """Thin ROS wrapper around JointControlLoop."""
+
+    def __init__(self) -> None:
+        super().__init__('joint_controller')
+        ro = ParameterDescriptor(read_only=True, description='robot name (exo_description)')
+        robot_name = self.declare_parameter('robot', 'rehab4', ro).value
+        from exo_description import load_robot
+        self.robot = load_robot(robot_name)
+        defaults = LoopParams()
+        file_defaults = load_defaults(robot_name)
+        values = {}
+        for name, desc in DESCRIPTIONS.items():
+            default = file_defaults.get(name, getattr(defaults, PARAMETERS[name]))
+            if isinstance(default, tuple):
+                default = list(default)
+            if isinstance(default, list) and default and isinstance(default[0], (int, float)) \
+                    and not isinstance(default[0], bool):
+                default = [float(x) for x in default]
+            elif isinstance(default, int) and not isinstance(default, bool) and name != 'htf_steps':
+                default = float(default)
+            values[name] = self.declare_parameter(
+                name, default, ParameterDescriptor(description=desc, read_only=True,
+                                                   dynamic_typing=True)).value
+        self.declare_parameter('diagnostics_rate_hz', 5.0, ParameterDescriptor(
+            description='diagnostics publishing rate [Hz] (changes are published at once)',
+            read_only=True))
+        self.params = LoopParams.from_mapping(values)
+        self.loop = JointControlLoop(self.robot, self.params)
+        self.names = tuple(self.robot.joint_names)
+        self.cmd_pub = self.create_publisher(JointState, topics.JOINT_COMMAND, qos.COMMAND)
+        self.diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.DIAGNOSTICS)
+        self.create_subscription(JointState, topics.JOINT_STATES, self._on_state, qos.STATE)
+        self.create_subscription(JointTrajectory, topics.JOINT_TRAJECTORY, self._on_trajectory,
+                                 qos.PLAN)
+        self.create_subscription(PointStamped, topics.GOAL_POINT, self._on_goal, qos.GOAL)
+        self._diag_period_s = 1.0 / max(self.get_parameter('diagnostics_rate_hz').value, 1e-3)
+        self._last_diag = (None, None, -1e9)
+        self.timer = self.create_timer(1.0 / self.params.rate_hz, self._on_timer)
+        self.get_logger().info(f'{robot_name}: law {self.params.law} at {self.params.rate_hz} Hz, '
+                               f'command_timeout {self.params.command_timeout_s} s')
+
+    # -- inputs ------------------------------------------------------------------------
+    def _reject(self, what: str, err: Exception) -> None:
+        self.get_logger().error(f'rejected {what}: {err}', throttle_duration_sec=2.0)
+        self.loop.set_reference(RejectedInput(what, str(err), time.monotonic()))
+
+    def _on_state(self, msg: JointState) -> None:
+        now = time.monotonic()
+        try:
+            arr = joint_state_to_arrays(msg, self.names, required=('position',))
+        except ExoError as err:
+            self._reject('state', err)
+            return
+        self.loop.set_state(StateInput(arr.position, arr.velocity, now))
+
+    def _on_trajectory(self, msg: JointTrajectory) -> None:
+        now = time.monotonic()
+        try:
+            arr = trajectory_to_arrays(msg, self.names)
+            traj = JointTrajectoryReference.from_arrays(arr)
+        except ExoError as err:
+            self._reject('reference', err)
+            return
+        start = now
+        if arr.stamp_ns != 0:
+            start = now - (self.get_clock().now().nanoseconds - arr.stamp_ns) * 1e-9
+        self.loop.set_reference(TrajectoryInput(traj, start, now))
+        if self.loop.reference_error:
+            self.get_logger().error(self.loop.reference_error, throttle_duration_sec=2.0)
+        else:
+            self.get_logger().info(f'trajectory of {len(arr.times_s)} points, '
+                                   f'{traj.duration_s:.2f} s')
+
+    def _on_goal(self, msg: PointStamped) -> None:
+        now = time.monotonic()
+        try:
+            point = point_stamped_to_array(msg)
+        except ExoError as err:
+            self._reject('reference', err)
+            return
+        self.loop.set_reference(GoalInput(point, now))
+
+    # -- the cycle -------------------------------------------------------------------------
+    def _on_timer(self) -> None:
+        now = time.monotonic()
+        stamp_ns = self.get_clock().now().nanoseconds
+        try:
+            cmd, statuses = self.loop.step(now)
+        except Exception as err:  # never let a cycle kill the node: report and publish nothing
+            self.get_logger().error(f'control cycle failed: {err!r}', throttle_duration_sec=2.0)
+            cmd, statuses = None, [Status('joint_controller', Level.ERROR,
+                                          f'control cycle failed: {err!r}')]
+        if cmd is not None:
+            try:
+                self.cmd_pub.publish(arrays_to_joint_state(
+                    cmd.names, position=cmd.position, velocity=cmd.velocity, effort=cmd.effort,
+                    stamp_ns=stamp_ns))
+            except ExoError as err:
+                self.get_logger().error(f'command not published: {err}', throttle_duration_sec=2.0)
+        self._publish_diagnostics(statuses, now, stamp_ns)
+
+    def _publish_diagnostics(self, statuses, now: float, stamp_ns: int) -> None:
+        if not statuses:
+            return
+        head = statuses[0]
+        level, message, last_s = self._last_diag
+        if head.level == level and head.message == message and now - last_s < self._diag_period_s:
+            return
+        if head.level >= Level.WARN and head.message != message:
+            log = self.get_logger().error if head.level >= Level.ERROR else self.get_logger().warn
+            log(head.message, throttle_duration_sec=1.0)
+        self._last_diag = (head.level, head.message, now)
+        statuses = [Status(s.name, s.level, s.message, self.robot.name, s.values) for s in statuses]
+        self.diag_pub.publish(statuses_to_diagnostic_array(statuses, stamp_ns))
+
+
+def main(args=None) -> None:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = JointController()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,92 @@
+"""The safe law and the output guards of the joint controller.
+
+- `HoldLaw`: hold a latched joint position with gravity compensation,
+  ``tau = g(q) + K_p (q_hold - q) - K_d q_dot``; with a stale state (no fresh q_dot) it is
+  called with the last measured q and zero velocity, i.e. pure gravity compensation there.
+- `clamp_effort`: efforts into [-effort_limit, effort_limit] (URDF limits), with the mask of
+  the joints that were clamped so the caller can warn.
+- `clamp_position` / `clamp_velocity`: the same for position-interface commands.
+- `check_state`: a measured state is finite and of the robot's size, else ControllerInputError.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import ControllerInputError
+
+__all__ = ['HoldLaw', 'clamp_effort', 'clamp_position', 'clamp_velocity', 'check_vector',
+           'sampled_damping']
+
+
+def check_vector(values, n: int, field: str) -> np.ndarray:
+    """A finite float copy of shape (n,), or ControllerInputError naming `field`."""
+    arr = np.array(values, dtype=float, copy=True)
+    if arr.shape != (n,):
+        raise ControllerInputError(f'{field}.shape={arr.shape} but ({n},) is required')
+    bad = np.flatnonzero(~np.isfinite(arr))
+    if bad.size:
+        raise ControllerInputError(f'{field}[{bad[0]}]={arr[bad[0]]} is not finite')
+    return arr
+
+
+def _gains(values, n: int, field: str) -> np.ndarray:
+    arr = np.broadcast_to(np.asarray(values, dtype=float), (n,)).copy()
+    if np.any(~np.isfinite(arr)) or np.any(arr < 0.0):
+        raise ControllerInputError(f'{field}={arr} must be finite and >= 0')
+    return arr
+
+
+class HoldLaw:
+    """Hold `q_hold` with gravity compensation: tau = g(q) + kp (q_hold - q) - kd v."""
+
+    def __init__(self, robot, kp, kd) -> None:
+        self.robot = robot
+        self.kp = _gains(kp, robot.nq, 'hold.kp')
+        self.kd = _gains(kd, robot.nq, 'hold.kd')
+
+    def step(self, t: float, q, v, q_hold) -> np.ndarray:
+        q = np.asarray(q, dtype=float)
+        return (self.robot.gravity_torque(q) + self.kp * (np.asarray(q_hold, dtype=float) - q)
+                - self.kd * np.asarray(v, dtype=float))
+
+
+def clamp_effort(tau, effort_limit) -> tuple:
+    """(tau clamped to +-effort_limit, (n,) bool mask of clamped joints)."""
+    tau = np.asarray(tau, dtype=float)
+    limit = np.asarray(effort_limit, dtype=float)
+    out = np.clip(tau, -limit, limit)
+    return out, out != tau
+
+
+def clamp_position(q, lower, upper) -> tuple:
+    """(q clamped into [lower, upper], mask of clamped joints)."""
+    q = np.asarray(q, dtype=float)
+    out = np.clip(q, lower, upper)
+    return out, out != q
+
+
+def clamp_velocity(v, velocity_limit) -> tuple:
+    """(v clamped to +-velocity_limit, mask of clamped joints)."""
+    v = np.asarray(v, dtype=float)
+    limit = np.asarray(velocity_limit, dtype=float)
+    out = np.clip(v, -limit, limit)
+    return out, out != v
+
+
+def sampled_damping(mass, damping, v, period_s: float) -> np.ndarray:
+    """Joint damping torque for a sampled-data controller that holds it over `period_s`.
+
+    The continuous law is tau = -C v. Held constant over a period it destabilises any mode
+    whose inertia h satisfies c T / h > 2 (e.g. near a shoulder gimbal lock, where two joint
+    axes align and the relative mode has almost no inertia). This returns the torque that,
+    held over T, makes each mode of M q_ddot = -C v decay exactly as the continuous law would
+    over T: tau = -(1/T) M (I - expm(-M^-1 C T)) v, via the generalised eigenproblem
+    C phi = mu M phi (Phi^T M Phi = I). It tends to -C v as c T / h -> 0 and to the dead-beat
+    -M v / T for a massless mode, so it is stable at every rate.
+    """
+    from scipy.linalg import eigh
+    c = np.diag(np.asarray(damping, dtype=float))
+    mu, phi = eigh(c, mass)
+    m_phi = mass @ phi
+    gain = -np.expm1(-np.maximum(mu, 0.0) * period_s) / period_s
+    return -(m_phi * gain) @ (m_phi.T @ v)

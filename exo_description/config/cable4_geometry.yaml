@@ -1,0 +1,70 @@
+# Cable geometry of cable4 (paper 002, Sec. II-A and Fig. 1): 6 motors on the shoulder cuff,
+# cables 1-4 end on the upper-arm cuff (the three shoulder DoF), cables 5-6 pass through eyelets
+# of the upper-arm cuff and end on the forearm cuff (elbow flexion / extension).
+#
+# Paper 002 gives no coordinates; these values are chosen for a typical adult left arm in the
+# frame of cable4.urdf (origin at the shoulder centre, x backward, y up, z outward; upper arm
+# l1 = 0.32 m, forearm l2 = 0.26 m). Every point is in the named URDF link's frame [m]; at q = 0
+# all link frames are parallel to base_link (upper_arm at the shoulder centre, forearm at the
+# elbow, both pointing down -y; "front" is -x, "outer" is +z).
+# The numbers come from a random search (seeded, 200 trials) over cuff height and radius, cuff
+# positions along the arm, attachment angles around the arm and motor angles, maximising the share
+# of 162 wrist points in front of the body (the most frequently used volume, paper 002 Fig. 3)
+# where gravity can be held with tensions in [tension_min_n, tension_max_n] (a linear program,
+# paper 002 Eq. 5): 79 % of them, including both wrist points of paper 002 Sec. V.
+#
+# To describe your own device, copy this file and pass it to
+#   load_robot('/path/cable4.urdf', cable_geometry='/path/my_geometry.yaml').
+shoulder_cuff:
+  frame: base_link
+  # arc resting on the shoulder, 0.043 m above the joint centre, radius 0.124 m;
+  # angle 0 = front (axis_a), pi/2 = outward (axis_b), pi = back; negative angles wrap the
+  # front end of the arc a little toward the chest
+  center_m: [0.0, 0.043, 0.0]
+  radius_m: 0.124
+  axis_a: [-1.0, 0.0, 0.0]
+  axis_b: [0.0, 0.0, 1.0]
+# angular positions of the 6 motors on the cuff [rad], motor i drives cable i+1
+# (settable: paper 002 Sec. III-B optimises them; see Robot.with_motor_angles)
+motor_angles_rad: [3.29, -0.50, -0.36, 0.44, 0.73, 2.89]
+cables:
+  # upper-arm cuff: ring of radius 0.069 m around the humerus, 0.142 m below the shoulder centre
+  - name: cable_1
+    motor: 0
+    route:
+      - {frame: upper_arm, position_m: [-0.067, -0.142, 0.018]}   # front, slightly outer
+    tension_min_n: 5.0
+    tension_max_n: 150.0
+  - name: cable_2
+    motor: 1
+    route:
+      - {frame: upper_arm, position_m: [-0.069, -0.142, 0.001]}   # front
+    tension_min_n: 5.0
+    tension_max_n: 150.0
+  - name: cable_3
+    motor: 2
+    route:
+      - {frame: upper_arm, position_m: [0.059, -0.142, -0.035]}   # back, inner side
+    tension_min_n: 5.0
+    tension_max_n: 150.0
+  - name: cable_4
+    motor: 3
+    route:
+      - {frame: upper_arm, position_m: [-0.055, -0.142, 0.042]}   # front, outer side
+    tension_min_n: 5.0
+    tension_max_n: 150.0
+  # elbow cables: eyelet on the upper-arm cuff (0.176 m below the shoulder), anchor on the forearm
+  - name: cable_5
+    motor: 4
+    route:
+      - {frame: upper_arm, position_m: [-0.059, -0.176, 0.0]}    # eyelet, front (flexor side)
+      - {frame: forearm, position_m: [-0.036, -0.116, 0.0]}      # forearm cuff, front
+    tension_min_n: 5.0
+    tension_max_n: 100.0
+  - name: cable_6
+    motor: 5
+    route:
+      - {frame: upper_arm, position_m: [0.059, -0.176, 0.0]}     # eyelet, back (extensor side)
+      - {frame: forearm, position_m: [0.065, -0.004, 0.0]}       # forearm lever behind the elbow
+    tension_min_n: 5.0
+    tension_max_n: 100.0

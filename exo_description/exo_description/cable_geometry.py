@@ -1,0 +1,202 @@
+"""Cable geometry of a cable-driven arm (paper 002, Sec. II-A), kept as data (YAML).
+
+Frames: every point is fixed in a named pinocchio frame of the robot (a URDF link), given in that
+frame's coordinates [m]. The shoulder cuff is a circle arc fixed in `cuff.frame` (the torso,
+`base_link` for cable4); motor i sits on it at angle `motor_angles_rad[i]`:
+
+    p_motor_i = center_m + radius_m (cos(angle_i) axis_a + sin(angle_i) axis_b)
+
+so the motors can be moved along the circumference, as paper 002 Sec. III-B optimises. Each
+cable leaves its motor and passes through the points of `route` in order (eyelets), ending at its
+anchor; its length is the sum of the straight segments (frictionless eyelets). `tension_min_n`
+keeps a cable taut, `tension_max_n` is what its motor and spool can pull (T_max of Eq. 5).
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+import yaml
+
+from .errors import GeometryError
+
+__all__ = ['CablePoint', 'Cable', 'ShoulderCuff', 'CableGeometry', 'load_cable_geometry',
+           'parse_cable_geometry']
+
+
+@dataclass(frozen=True)
+class CablePoint:
+    """A point fixed in frame `frame`, at `position_m` (3,) in that frame."""
+
+    frame: str
+    position_m: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class Cable:
+    """One cable: from motor `motor` through `route` (eyelets..., anchor)."""
+
+    name: str
+    motor: int
+    route: tuple[CablePoint, ...]
+    tension_min_n: float
+    tension_max_n: float
+
+
+@dataclass(frozen=True)
+class ShoulderCuff:
+    """The circle arc of the shoulder cuff carrying the motors, fixed in `frame`."""
+
+    frame: str
+    center_m: tuple[float, float, float]
+    radius_m: float
+    axis_a: tuple[float, float, float]
+    axis_b: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class CableGeometry:
+    """Shoulder cuff, motor angles and cables of a cable-driven arm."""
+
+    cuff: ShoulderCuff
+    motor_angles_rad: tuple[float, ...]
+    cables: tuple[Cable, ...]
+    source: str = '<dict>'
+
+    @property
+    def cable_names(self) -> tuple[str, ...]:
+        return tuple(c.name for c in self.cables)
+
+    @property
+    def tension_min_n(self) -> np.ndarray:
+        return np.array([c.tension_min_n for c in self.cables])
+
+    @property
+    def tension_max_n(self) -> np.ndarray:
+        return np.array([c.tension_max_n for c in self.cables])
+
+    def motor_position(self, i: int) -> np.ndarray:
+        """Position (3,) [m] of motor i's cable exit in the cuff frame."""
+        angle = self.motor_angles_rad[i]
+        return (np.asarray(self.cuff.center_m) + self.cuff.radius_m
+                * (math.cos(angle) * np.asarray(self.cuff.axis_a)
+                   + math.sin(angle) * np.asarray(self.cuff.axis_b)))
+
+    def with_motor_angles(self, angles_rad: Sequence[float]) -> 'CableGeometry':
+        """The same geometry with the motors at new angular positions on the cuff [rad]."""
+        angles = np.asarray(angles_rad, dtype=float)
+        if angles.shape != (len(self.motor_angles_rad),):
+            raise GeometryError(f'motor_angles_rad: {angles.shape=} but the cuff has '
+                                f'{len(self.motor_angles_rad)} motors')
+        if not np.all(np.isfinite(angles)):
+            raise GeometryError(f'motor_angles_rad: not finite: {angles.tolist()}')
+        return dataclasses.replace(self, motor_angles_rad=tuple(float(a) for a in angles))
+
+
+def _vector3(value: Any, field: str) -> tuple[float, float, float]:
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as err:
+        raise GeometryError(f'{field}: expected 3 numbers, got {value!r}') from err
+    if arr.shape != (3,) or not np.all(np.isfinite(arr)):
+        raise GeometryError(f'{field}: expected 3 finite numbers, got {value!r}')
+    return (float(arr[0]), float(arr[1]), float(arr[2]))
+
+
+def _number(value: Any, field: str, low: float = -math.inf) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise GeometryError(f'{field}: expected a number, got {value!r}')
+    if not math.isfinite(value) or value < low:
+        raise GeometryError(f'{field}: {value!r} must be finite and >= {low}')
+    return float(value)
+
+
+def _mapping(value: Any, field: str) -> Mapping[str, Any]:
+    if not isinstance(value, Mapping):
+        raise GeometryError(f'{field}: expected a mapping, got {type(value).__name__}')
+    return value
+
+
+def _unit(v: tuple[float, float, float], field: str) -> tuple[float, float, float]:
+    n = float(np.linalg.norm(v))
+    if n < 1e-9:
+        raise GeometryError(f'{field}: zero vector')
+    return (v[0] / n, v[1] / n, v[2] / n)
+
+
+def parse_cable_geometry(data: Any, source: str = '<dict>') -> CableGeometry:
+    """Validate a geometry mapping (the YAML document) into a `CableGeometry`."""
+    root = _mapping(data, source)
+    for key in ('shoulder_cuff', 'motor_angles_rad', 'cables'):
+        if key not in root:
+            raise GeometryError(f'{source}: missing key {key!r}')
+    cuff_d = _mapping(root['shoulder_cuff'], 'shoulder_cuff')
+    for key in ('frame', 'center_m', 'radius_m', 'axis_a', 'axis_b'):
+        if key not in cuff_d:
+            raise GeometryError(f'shoulder_cuff: missing key {key!r}')
+    axis_a = _unit(_vector3(cuff_d['axis_a'], 'shoulder_cuff.axis_a'), 'shoulder_cuff.axis_a')
+    axis_b = _vector3(cuff_d['axis_b'], 'shoulder_cuff.axis_b')
+    axis_b = np.asarray(axis_b) - np.dot(axis_b, axis_a) * np.asarray(axis_a)
+    axis_b = _unit(tuple(axis_b), 'shoulder_cuff.axis_b (orthogonal to axis_a)')
+    cuff = ShoulderCuff(frame=str(cuff_d['frame']),
+                        center_m=_vector3(cuff_d['center_m'], 'shoulder_cuff.center_m'),
+                        radius_m=_number(cuff_d['radius_m'], 'shoulder_cuff.radius_m', 0.0),
+                        axis_a=axis_a, axis_b=axis_b)
+    angles_raw = root['motor_angles_rad']
+    if not isinstance(angles_raw, list) or not angles_raw:
+        raise GeometryError(f'motor_angles_rad: expected a non-empty list, got {angles_raw!r}')
+    angles = tuple(_number(a, f'motor_angles_rad[{i}]') for i, a in enumerate(angles_raw))
+    cables_raw = root['cables']
+    if not isinstance(cables_raw, list) or not cables_raw:
+        raise GeometryError(f'cables: expected a non-empty list, got {cables_raw!r}')
+    cables = []
+    for i, c_raw in enumerate(cables_raw):
+        field = f'cables[{i}]'
+        c = _mapping(c_raw, field)
+        for key in ('name', 'motor', 'route', 'tension_min_n', 'tension_max_n'):
+            if key not in c:
+                raise GeometryError(f'{field}: missing key {key!r}')
+        motor = c['motor']
+        if isinstance(motor, bool) or not isinstance(motor, int) or not 0 <= motor < len(angles):
+            raise GeometryError(f'{field}.motor: {motor!r} is not a motor index in '
+                                f'[0, {len(angles) - 1}]')
+        route_raw = c['route']
+        if not isinstance(route_raw, list) or not route_raw:
+            raise GeometryError(f'{field}.route: expected a non-empty list of points')
+        route = []
+        for k, p_raw in enumerate(route_raw):
+            p = _mapping(p_raw, f'{field}.route[{k}]')
+            if 'frame' not in p or 'position_m' not in p:
+                raise GeometryError(f'{field}.route[{k}]: needs frame and position_m')
+            route.append(CablePoint(frame=str(p['frame']),
+                                    position_m=_vector3(p['position_m'],
+                                                        f'{field}.route[{k}].position_m')))
+        t_min = _number(c['tension_min_n'], f'{field}.tension_min_n', 0.0)
+        t_max = _number(c['tension_max_n'], f'{field}.tension_max_n', 0.0)
+        if t_max <= t_min:
+            raise GeometryError(f'{field}: tension_max_n={t_max} must exceed '
+                                f'tension_min_n={t_min}')
+        cables.append(Cable(name=str(c['name']), motor=motor, route=tuple(route),
+                            tension_min_n=t_min, tension_max_n=t_max))
+    names = [c.name for c in cables]
+    if len(set(names)) != len(names):
+        raise GeometryError(f'cables: duplicate names in {names}')
+    return CableGeometry(cuff=cuff, motor_angles_rad=angles, cables=tuple(cables), source=source)
+
+
+def load_cable_geometry(path: str | Path) -> CableGeometry:
+    """Read and validate a cable geometry YAML file."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as err:
+        raise GeometryError(f'cable geometry {str(path)!r}: cannot read ({err})') from err
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as err:
+        raise GeometryError(f'cable geometry {str(path)!r}: invalid YAML ({err})') from err
+    return parse_cable_geometry(data, source=str(path))

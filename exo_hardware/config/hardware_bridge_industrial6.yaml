@@ -1,0 +1,26 @@
+# hardware_bridge parameters for industrial6 (paper 000, 6 revolute joints, gravity -z).
+# The node loads this file as its defaults when robot is industrial6; parameters on the command line or
+# in another params file win. Also usable directly:
+#   ros2 run exo_hardware hardware_bridge --ros-args --params-file hardware_bridge_industrial6.yaml
+# Units: SI (s, Hz, rad, N m); can.bitrate in bit/s, can.heartbeat_ms in ms.
+hardware_bridge:
+  ros__parameters:
+    robot: industrial6
+    mode: sim                     # sim | can
+    rate_hz: 100.0                 # bridge cycle: supervision, SYNC (can), joint_states
+    command_timeout: 0.25         # [s] no valid command -> hold (quick stop in torque mode)
+    diagnostics_period: 1.0       # [s]
+    can:
+      interface: virtual          # socketcan on a real bus
+      channel: exo_can0           # can0 on a real bus
+      bitrate: 1000000
+      heartbeat_ms: 100
+    emulate: false                # true only with interface virtual: EPOS4 emulators in-process
+    drive_table: ''               # '' = config/epos4_industrial6.yaml of exo_hardware
+    initial_positions: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]   # sim start posture [rad], URDF joint order
+    sim:
+      physics_hz: 2000.0          # integration rate, >= 1000
+      damping: 0.5                # [N m s/rad] viscous, every joint
+      coulomb: 0.1                # [N m] Coulomb friction, every joint
+      servo_hz: 20.0              # bandwidth of the drive-like position/velocity loops
+      profile_acceleration: 10.0  # [rad/s^2] servo reference acceleration, quick-stop deceleration

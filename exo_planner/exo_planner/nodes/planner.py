@@ -1,0 +1,256 @@
+"""`planner` node: turns goals into joint trajectories (ZD, SNDF, polynomial-nullspace).
+
+Subscribes `joint_states` (the latest is the start), `goal_path` (nav_msgs/Path, pose stamps
+are the times), `goal_joint` (JointState positions by name), `goal_point` (PointStamped).
+Publishes `joint_trajectory` (positions, velocities, accelerations, time_from_start; QoS PLAN),
+`planned_path` (the plan's end-point path) and `diagnostics` (status and metrics).
+Service `~/plan_circle` (std_srvs/Trigger): ZD-track the circle of the `circle.*` parameters
+(by default through the current end point; paper 000's test path).
+A goal that cannot be planned (no or stale joint state, NaN, unknown joint, outside limits,
+unreachable, path not followable within the limits, infeasible tensions) is logged with its
+reason and reported as a diagnostics ERROR; no trajectory is published for it.
+Which method serves which goal: see `exo_planner.planner_core`.
+"""
+from __future__ import annotations
+
+import time
+from pathlib import Path as FsPath
+from typing import Optional
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from exo_msgs_py import qos, topics
+from exo_msgs_py.conversions import (Level, Status, arrays_to_path, arrays_to_trajectory,
+                                     joint_state_to_arrays, path_to_arrays,
+                                     point_stamped_to_array, statuses_to_diagnostic_array)
+from exo_msgs_py.errors import ExoError
+from geometry_msgs.msg import PointStamped
+from nav_msgs.msg import Path
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+from trajectory_msgs.msg import JointTrajectory
+
+from ..errors import PlannerError
+from ..planner_core import CircleConfig, PlannerConfig, PlannerCore
+from ..zd import ZDOptions
+
+__all__ = ['PlannerNode', 'main', 'PARAMETERS']
+
+# name: (default, description); defaults mirror config/planner.yaml
+PARAMETERS = {
+    'robot': ('industrial6', 'exo_description robot name or URDF path'),
+    'method': ('zd', 'zd | sndf | poly_nullspace: how point goals are planned (paths use ZD)'),
+    'frame_id': ('base_link', 'frame of planned_path and of accepted goal_path/goal_point'),
+    'gamma': (100.0, 'ZD gain [1/s] (paper 000, Eq. 6)'),
+    'activation': ('linear', 'ZD activation: linear | power_sigmoid | sinh'),
+    'activation_p': (3.0, 'power_sigmoid exponent p'),
+    'activation_xi': (4.0, 'power_sigmoid / sinh steepness xi'),
+    'pe_constraint': (True, 'add the potential-energy row (off = the paper baseline)'),
+    'rate_hz': (100.0, 'output sample rate of joint_trajectory [Hz]'),
+    'substeps': (10, 'RK4 steps per output sample'),
+    'limit_gain': (20.0, 'rate [1/s] at which a joint may approach its limit per rad of distance'),
+    'limit_margin_rad': (0.0, 'distance kept from the URDF joint limits [rad]'),
+    'velocity_scale': (1.0, 'fraction of the URDF velocity limits ZD may use'),
+    'duration_s': (0.0, 'point-to-point duration [s]; 0 = from the velocity limits'),
+    'min_duration_s': (1.0, 'shortest automatic point-to-point duration [s]'),
+    'p2p_velocity_scale': (0.5, 'fraction of the velocity limits an automatic duration uses'),
+    'zero_end_velocity': (False, 'SNDF: zero speed at both ends (shifted density)'),
+    'poly.samples': (200, 'feasibility samples of the polynomial (paper 002: 200)'),
+    'poly.k_min': (-400.0, 'lower bound of the nullspace parameter k'),
+    'poly.k_max': (400.0, 'upper bound of the nullspace parameter k'),
+    'poly.max_evaluations': (300, 'candidate k vectors the search may evaluate'),
+    'feasibility.t_min': (-1.0, 'cable tension lower bound [N]; < 0 = the robot\'s own'),
+    'feasibility.t_max': (-1.0, 'cable tension upper bound [N]; < 0 = the robot\'s own'),
+    'max_start_offset_m': (0.01, 'largest distance [m] of a path start from the end point'),
+    'joint_state_timeout_s': (2.0, 'a start joint state older than this is stale [s]; 0 = never'),
+    'circle.radius_m': (0.10, 'radius of the ~/plan_circle circle [m]'),
+    'circle.plane': ('xy', 'plane of the circle: xy | xz | yz'),
+    'circle.period_s': (10.0, 'period of the circle [s]'),
+    'circle.duration_s': (10.0, 'duration of the circle plan [s]'),
+    'circle.phase_rad': (0.0, 'phase of the start point on the circle [rad]'),
+    'circle.centre': ([0.0], '[x, y, z] centre [m]; other lengths = through the end point'),
+}
+
+_NAME = 'planner'
+
+
+class PlannerNode(Node):
+    """Plans on every goal from the latest joint state; see the module docstring."""
+
+    def __init__(self) -> None:
+        super().__init__(_NAME)
+        for name, (default, text) in PARAMETERS.items():
+            self.declare_parameter(name, default, ParameterDescriptor(description=text,
+                                                                      read_only=True))
+        p = {name: self.get_parameter(name).value for name in PARAMETERS}
+        from exo_description import load_robot
+        self.robot = load_robot(p['robot'])
+        self.frame_id = p['frame_id']
+        self.state_timeout_s = float(p['joint_state_timeout_s'])
+        centre = list(p['circle.centre'])
+        config = PlannerConfig(
+            method=p['method'],
+            zd=ZDOptions(gamma=p['gamma'], activation=p['activation'],
+                         activation_p=p['activation_p'], activation_xi=p['activation_xi'],
+                         pe_constraint=p['pe_constraint'], rate_hz=p['rate_hz'],
+                         substeps=p['substeps'], limit_gain=p['limit_gain'],
+                         limit_margin_rad=p['limit_margin_rad'],
+                         velocity_scale=p['velocity_scale']),
+            duration_s=p['duration_s'], min_duration_s=p['min_duration_s'],
+            p2p_velocity_scale=p['p2p_velocity_scale'],
+            zero_end_velocity=p['zero_end_velocity'],
+            poly_samples=p['poly.samples'], poly_k_min=p['poly.k_min'],
+            poly_k_max=p['poly.k_max'], poly_max_evaluations=p['poly.max_evaluations'],
+            max_start_offset_m=p['max_start_offset_m'],
+            circle=CircleConfig(radius_m=p['circle.radius_m'], plane=p['circle.plane'],
+                                period_s=p['circle.period_s'],
+                                duration_s=p['circle.duration_s'],
+                                phase_rad=p['circle.phase_rad'],
+                                centre=tuple(centre) if len(centre) == 3 else None))
+        feasibility = None
+        if config.method == 'poly_nullspace' and getattr(self.robot, 'is_cable_driven', False):
+            from exo_controller.feasibility import TensionFeasibility
+            t_min = p['feasibility.t_min'] if p['feasibility.t_min'] >= 0 else None
+            t_max = p['feasibility.t_max'] if p['feasibility.t_max'] >= 0 else None
+            feasibility = TensionFeasibility(self.robot, t_min=t_min, t_max=t_max)
+        self.core = PlannerCore(self.robot, config, feasibility)
+        self._q: Optional[np.ndarray] = None
+        self._q_time = 0.0
+        self.pub_traj = self.create_publisher(JointTrajectory, topics.JOINT_TRAJECTORY, qos.PLAN)
+        self.pub_path = self.create_publisher(Path, topics.PLANNED_PATH, qos.PLAN)
+        self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
+                                              qos.DIAGNOSTICS)
+        self.create_subscription(JointState, topics.JOINT_STATES, self._on_state, qos.STATE)
+        self.create_subscription(Path, topics.GOAL_PATH, self._on_path, qos.GOAL)
+        self.create_subscription(JointState, topics.GOAL_JOINT, self._on_joint, qos.GOAL)
+        self.create_subscription(PointStamped, topics.GOAL_POINT, self._on_point, qos.GOAL)
+        self.create_service(Trigger, '~/plan_circle', self._on_plan_circle)
+        self._diag(Level.OK, f'ready: robot {self.robot.name}, method {config.method}; '
+                             'waiting for a goal')
+        self.get_logger().info(f'planner ready for {self.robot.name} (method {config.method})')
+
+    # -- inputs --------------------------------------------------------------------------------
+    def _on_state(self, msg: JointState) -> None:
+        try:
+            arrays = joint_state_to_arrays(msg, self.robot.joint_names)
+        except ExoError as err:
+            self.get_logger().warn(f'joint_states rejected: {err}', throttle_duration_sec=5.0)
+            return
+        self._q = arrays.position
+        self._q_time = time.monotonic()
+
+    def _start(self) -> np.ndarray:
+        if self._q is None:
+            raise PlannerError('no joint state received yet on joint_states; '
+                               'the start of a plan is the latest joint state')
+        age = time.monotonic() - self._q_time
+        if self.state_timeout_s > 0 and age > self.state_timeout_s:
+            raise PlannerError(f'latest joint state is {age:.1f} s old '
+                               f'(joint_state_timeout_s={self.state_timeout_s})')
+        return self._q.copy()
+
+    def _check_frame(self, frame_id: str, what: str) -> None:
+        if frame_id and frame_id != self.frame_id:
+            raise PlannerError(f'{what} is in frame {frame_id!r} but the planner plans in '
+                               f'{self.frame_id!r}')
+
+    def _on_path(self, msg: Path) -> None:
+        def plan():
+            arrays = path_to_arrays(msg)
+            self._check_frame(arrays.frame_id, 'goal_path')
+            return self.core.plan_path(self._start(), arrays.times_s, arrays.positions)
+        self._handle('goal_path', plan)
+
+    def _on_joint(self, msg: JointState) -> None:
+        def plan():
+            target = joint_state_to_arrays(msg, self.robot.joint_names).position
+            return self.core.plan_joint(self._start(), target)
+        self._handle('goal_joint', plan)
+
+    def _on_point(self, msg: PointStamped) -> None:
+        def plan():
+            self._check_frame(msg.header.frame_id, 'goal_point')
+            return self.core.plan_point(self._start(), point_stamped_to_array(msg))
+        self._handle('goal_point', plan)
+
+    def _on_plan_circle(self, request, response):
+        response.success = self._handle('circle', lambda: self.core.plan_circle(self._start()))
+        response.message = self._last_message
+        return response
+
+    # -- planning and outputs -----------------------------------------------------------------
+    def _handle(self, goal: str, plan_fn) -> bool:
+        started = time.monotonic()
+        try:
+            plan = plan_fn()
+        except (ExoError, ValueError) as err:
+            return self._reject(goal, str(err))
+        except Exception as err:  # a bug must not kill the node; report it
+            return self._reject(goal, f'planning failed unexpectedly: {err!r}')
+        plan_time = time.monotonic() - started
+        values = {'goal': goal, 'method': plan.method, 'status': plan.status.value,
+                  'points': str(plan.times_s.size), 'duration_s': f'{plan.duration_s:.4f}',
+                  'plan_time_s': f'{plan_time:.3f}'}
+        values.update({k: f'{v:.6g}' for k, v in plan.metrics.items()})
+        if not plan.ok:
+            return self._reject(goal, f'{plan.status.value}: {plan.message}', values)
+        try:
+            stamp_ns = self.get_clock().now().nanoseconds
+            traj = arrays_to_trajectory(plan.joint_names, plan.times_s, plan.positions,
+                                        plan.velocities, plan.accelerations, stamp_ns=stamp_ns)
+            path = arrays_to_path(plan.times_s, plan.end_points, self.frame_id, stamp_ns)
+        except ExoError as err:
+            return self._reject(goal, f'plan failed validation: {err}', values)
+        self.pub_traj.publish(traj)
+        self.pub_path.publish(path)
+        level = Level.OK if plan.status.value == 'ok' else Level.WARN
+        self._last_message = (f'{goal}: planned {plan.method}, {plan.times_s.size} points over '
+                              f'{plan.duration_s:.3f} s ({plan.message})')
+        self._diag(level, self._last_message, values)
+        self.get_logger().info(self._last_message)
+        return True
+
+    def _reject(self, goal: str, reason: str, values: Optional[dict] = None) -> bool:
+        self._last_message = f'{goal} rejected: {reason}'
+        self.get_logger().error(self._last_message, throttle_duration_sec=1.0)
+        self._diag(Level.ERROR, self._last_message, dict(values or {}, goal=goal))
+        return False
+
+    def _diag(self, level: Level, message: str, values: Optional[dict] = None) -> None:
+        status = Status(name=f'{self.get_name()}: plan', level=level, message=message,
+                        hardware_id=self.robot.name, values=values or {})
+        self.pub_diag.publish(statuses_to_diagnostic_array(
+            [status], self.get_clock().now().nanoseconds))
+
+    _last_message = ''
+
+
+def config_dir() -> FsPath:
+    """exo_planner's config folder (source tree, else the installed share)."""
+    here = FsPath(__file__).resolve().parent.parent.parent / 'config'
+    if here.is_dir():
+        return here
+    from ament_index_python.packages import get_package_share_directory
+    return FsPath(get_package_share_directory('exo_planner')) / 'config'
+
+
+def main(args=None) -> None:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = PlannerNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,144 @@
+"""Tension allocation (paper 002, Eqs. 2-5 and 13) against an independent HiGHS LP oracle."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.optimize import linprog
+
+from exo_controller.errors import ControllerInputError
+from exo_controller.tension import AllocationMethod, TensionAllocator, TensionSolver
+
+BOUND_TOL = 1e-6
+EQ_TOL = 1e-6
+
+
+@pytest.fixture(scope='module')
+def robot():
+    from exo_description.model import load_robot
+    return load_robot('cable4')
+
+
+def oracle_feasible(jac, tau, lo, hi) -> bool:
+    """Independent verdict: does A T = tau, lo <= T <= hi have a solution? (plain HiGHS LP)."""
+    res = linprog(np.zeros(jac.shape[1]), A_eq=jac, b_eq=tau, bounds=list(zip(lo, hi)),
+                  method='highs')
+    assert res.status in (0, 2), res.message
+    return res.status == 0
+
+
+def random_instances(robot, count: int, seed: int):
+    """(q, tau) pairs: tau = A(q) T + noise with T inside the bounds; the noise makes ~20 % infeasible."""
+    rng = np.random.default_rng(seed)
+    for _ in range(count):
+        q = rng.uniform(robot.lower, robot.upper)
+        jac = robot.cable_jacobian(q)
+        t = rng.uniform(robot.tension_min, robot.tension_max)
+        yield q, jac, jac @ t + rng.normal(scale=0.55, size=robot.nq)
+
+
+@pytest.mark.parametrize('method', ['min_norm', 'min_sum'])
+def test_allocation_bounds_equation_and_verdicts_agree_with_highs_on_1000_instances(robot, method):
+    alloc = TensionAllocator(robot, method)
+    lo, hi = robot.tension_min, robot.tension_max
+    infeasible = 0
+    for q, jac, tau in random_instances(robot, 1000, seed=11):
+        res = alloc.allocate(q, tau)
+        t = res.tensions_n
+        assert np.all(np.isfinite(t))
+        assert np.all(t >= lo - BOUND_TOL) and np.all(t <= hi + BOUND_TOL)
+        assert res.feasible == oracle_feasible(jac, tau, lo, hi), (q, tau, res)
+        residual = np.max(np.abs(jac @ t - tau))
+        assert res.residual_nm == pytest.approx(residual, abs=1e-12)
+        if res.feasible:
+            assert residual <= EQ_TOL
+            assert res.margin_n >= -BOUND_TOL
+        else:
+            infeasible += 1
+            assert residual > EQ_TOL
+        assert res.method == method
+    assert 100 <= infeasible <= 300, f'{infeasible} of 1000 infeasible; the test wants ~20 %'
+
+
+def test_min_norm_is_the_least_norm_admissible_solution():
+    rng = np.random.default_rng(2)
+    solver = TensionSolver(4, 6, 5.0, 200.0, 'min_norm')
+    checked = 0
+    for _ in range(200):
+        jac = rng.normal(scale=0.05, size=(4, 6))
+        tau = jac @ rng.uniform(5.0, 200.0, size=6)
+        res = solver.solve(jac, tau)
+        assert res.feasible
+        # any other admissible T = T* + N m with small steps m must not have a smaller norm
+        null = np.linalg.svd(jac)[2][4:].T
+        for _ in range(20):
+            other = res.tensions_n + null @ rng.normal(scale=1.0, size=2)
+            if np.all(other >= 5.0) and np.all(other <= 200.0):
+                assert np.linalg.norm(other) >= np.linalg.norm(res.tensions_n) - 1e-9
+                checked += 1
+    assert checked > 100
+
+
+def test_min_sum_minimises_total_tension_like_an_lp_over_tensions():
+    rng = np.random.default_rng(4)
+    solver = TensionSolver(4, 6, 5.0, 200.0, 'min_sum')
+    for _ in range(100):
+        jac = rng.normal(scale=0.05, size=(4, 6))
+        tau = jac @ rng.uniform(5.0, 200.0, size=6)
+        res = solver.solve(jac, tau)
+        ref = linprog(np.ones(6), A_eq=jac, b_eq=tau, bounds=[(5.0, 200.0)] * 6, method='highs')
+        assert res.feasible and ref.status == 0
+        assert res.tensions_n.sum() == pytest.approx(ref.fun, abs=1e-6)
+
+
+def test_infeasible_returns_bounded_least_squares_nearest_tensions():
+    rng = np.random.default_rng(6)
+    from scipy.optimize import lsq_linear
+    solver = TensionSolver(4, 6, 5.0, 200.0, 'min_norm')
+    for _ in range(50):
+        jac = rng.normal(scale=0.05, size=(4, 6))
+        tau = rng.normal(scale=60.0, size=4)
+        res = solver.solve(jac, tau)
+        if res.feasible:
+            continue
+        ref = lsq_linear(jac, tau, bounds=(5.0, 200.0), method='trf', tol=1e-12)
+        assert np.linalg.norm(jac @ res.tensions_n - tau) <= np.linalg.norm(jac @ ref.x - tau) + 1e-6
+        assert 'infeasible' in res.status
+
+
+def test_singular_jacobian_never_gives_nan_or_out_of_bounds():
+    solver = TensionSolver(4, 6, 5.0, 100.0, 'min_norm')
+    jac = np.zeros((4, 6))
+    jac[0] = [0.05, -0.05, 0.0, 0.0, 0.0, 0.0]
+    for tau in ([0.0, 1.0, 0.0, 0.0], [0.5, 0.0, 0.0, 0.0], [1e3, 0.0, 0.0, 0.0]):
+        res = solver.solve(jac, np.array(tau))
+        assert np.all(np.isfinite(res.tensions_n))
+        assert np.all(res.tensions_n >= 5.0) and np.all(res.tensions_n <= 100.0)
+        assert not res.feasible or res.residual_nm <= EQ_TOL
+    assert not solver.solve(jac, np.array([0.0, 1.0, 0.0, 0.0])).feasible
+    assert solver.solve(jac, np.array([0.5, 0.0, 0.0, 0.0])).feasible
+
+
+def test_bad_input_raises_typed_errors(robot):
+    alloc = TensionAllocator(robot)
+    with pytest.raises(ControllerInputError, match='tau.shape'):
+        alloc.allocate(np.zeros(4), np.zeros(3))
+    with pytest.raises(ControllerInputError, match='not finite'):
+        alloc.allocate(np.zeros(4), np.array([0.0, np.nan, 0.0, 0.0]))
+    with pytest.raises(ControllerInputError, match='method'):
+        TensionAllocator(robot, 'max_fun')
+    with pytest.raises(ControllerInputError, match='t_max'):
+        TensionAllocator(robot, t_min=50.0, t_max=10.0)
+    with pytest.raises(ValueError):
+        TensionSolver(4, 6, -1.0, 10.0)
+
+
+def test_methods_are_named_by_the_enum():
+    assert {m.value for m in AllocationMethod} == {'min_norm', 'min_sum', 'safety'}
+
+
+def test_result_is_frozen_and_read_only(robot):
+    res = TensionAllocator(robot).hold(np.array([0.6, 0.4, 0.0, 0.8]))
+    with pytest.raises(Exception):
+        res.feasible = True
+    with pytest.raises(ValueError):
+        res.tensions_n[0] = 1.0

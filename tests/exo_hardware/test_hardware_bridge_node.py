@@ -1,0 +1,180 @@
+"""hardware_bridge as a real process: disabled start, enable, watchdog, rejections, shutdown."""
+from __future__ import annotations
+
+import math
+import signal
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from exo_description import load_robot
+from exo_msgs_py import qos, topics
+from exo_msgs_py.conversions import Level, diagnostic_array_to_statuses
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+
+pytestmark = pytest.mark.ros
+
+REHAB4 = load_robot('rehab4')
+RAISED = [-0.8, 1.0, 0.3, 1.0]   # shoulder abducted and flexed, elbow bent: gravity pulls
+
+
+def statuses(diag_msgs, name_part):
+    return [s for m in diag_msgs for s in diagnostic_array_to_statuses(m) if name_part in s.name]
+
+
+class Streamer:
+    """Publishes a JointState command every `period_s` while `active` (from the test's spin)."""
+
+    def __init__(self, ros, topic, names, period_s=0.02, **fields):
+        self.pub = ros.node.create_publisher(JointState, topic, qos.COMMAND)
+        self.names, self.fields, self.active, self.sent = list(names), fields, False, 0
+        ros.node.create_timer(period_s, self._tick)
+
+    def _tick(self):
+        if self.active:
+            msg = JointState(name=self.names)
+            for k, v in self.fields.items():
+                setattr(msg, k, [float(x) for x in v])
+            self.pub.publish(msg)
+            self.sent += 1
+
+
+def start_bridge(ros, **params):
+    base = {'robot': 'rehab4', 'mode': 'sim', 'rate_hz': 50.0, 'command_timeout': 0.3,
+            'initial_positions': RAISED, 'diagnostics_period': 0.5}
+    base.update(params)
+    proc = ros.start('exo_hardware', 'hardware_bridge', params=base)
+    states = ros.subscribe(JointState, topics.JOINT_STATES, qos.STATE)
+    diags = ros.subscribe(DiagnosticArray, topics.DIAGNOSTICS, qos.DIAGNOSTICS)
+    ros.wait_for(lambda: len(states) >= 3, 30, 'joint_states')
+    return proc, states, diags
+
+
+def positions(states):
+    return np.array(states[-1].position)
+
+
+def trigger(ros, name):
+    return ros.call_service(Trigger, f'/{name}')
+
+
+def test_disabled_start_enable_effort_moves_watchdog_holds_sigterm_exits_clean(ros):
+    proc, states, diags = start_bridge(ros)
+    assert list(states[-1].name) == list(REHAB4.joint_names)
+    np.testing.assert_allclose(positions(states), RAISED, atol=1e-9)
+    ros.wait_for(lambda: any(s.values.get('state') == 'DISABLED'
+                             for s in statuses(diags, 'hardware_bridge: bridge')), 30,
+                 'diagnostics saying DISABLED')
+
+    # nothing moves until enable, even with commands streaming
+    zero = Streamer(ros, topics.JOINT_COMMAND, REHAB4.joint_names, effort=[0.0] * 4)
+    zero.active = True
+    n0 = len(states)
+    ros.wait_for(lambda: len(states) >= n0 + 25 and zero.sent > 20, 30, 'disabled samples')
+    assert all(np.array_equal(m.position, RAISED) for m in states[n0:])
+
+    resp = trigger(ros, topics.SRV_ENABLE)
+    assert resp.success, resp.message
+    # zero torque: gravity drops the arm
+    ros.wait_for(lambda: np.linalg.norm(positions(states) - RAISED) > 0.1, 30,
+                 'the arm to fall under zero torque')
+    ros.wait_for(lambda: any(int(s.values.get('accepted', 0)) > 0
+                             for s in statuses(diags, 'hardware_bridge: command')), 30,
+                 'accepted commands')
+
+    # silence -> watchdog: quick stop in torque mode, reported, the arm comes to rest
+    zero.active = False
+    trip = ros.wait_for(lambda: next((s for s in statuses(diags, 'hardware_bridge: watchdog')
+                                      if s.level == Level.WARN), None), 30, 'watchdog trip')
+    assert 'quick stop' in trip.message and trip.values['interface'] == 'effort'
+    assert float(trip.values['silence_s']) > 0.3
+    ros.wait_for(lambda: any(s.values.get('state') == 'QUICK_STOP'
+                             for s in statuses(diags, 'hardware_bridge: bridge')), 30,
+                 'state QUICK_STOP')
+    ros.wait_for(lambda: len(states) > 10 and np.abs(states[-1].velocity).max() < 1e-3
+                 and np.allclose(states[-1].position, states[-10].position, atol=1e-3), 30,
+                 'the arm held still after quick stop')
+    held = positions(states)
+    # commands are ignored in quick stop until enable is called again
+    zero.active = True
+    n1 = len(states)
+    ros.wait_for(lambda: len(states) >= n1 + 15, 30, 'samples in quick stop')
+    np.testing.assert_allclose(positions(states), held, atol=2e-3)
+    zero.active = False
+
+    proc.send_signal(signal.SIGTERM)
+    proc.expect_exit = True
+    code = proc.proc.wait(30)
+    assert code == 0, proc.log()
+    assert 'backend closed: state=DISABLED' in proc.log()
+
+
+MALFORMED = [
+    dict(name=['shoulder_abduction', 'shoulder_flexion', 'shoulder_rotation'], effort=[0, 0, 0]),
+    dict(name=list(REHAB4.joint_names), effort=[0.0, math.nan, 0.0, 0.0]),
+    dict(name=list(REHAB4.joint_names), effort=[math.inf, 0.0, 0.0, 0.0]),
+    dict(name=list(REHAB4.joint_names), effort=[0.0, 0.0, 0.0]),
+    dict(name=list(REHAB4.joint_names[:3]) + ['wrist'], effort=[0, 0, 0, 0]),
+    dict(name=[], effort=[]),
+    dict(name=list(REHAB4.joint_names), position=[0.0, 0.0, 0.0, 9.0]),
+    dict(name=list(REHAB4.joint_names), velocity=[0.0, 99.0, 0.0, 0.0]),
+    dict(name=list(REHAB4.joint_names), effort=[0.0, 0.0, 0.0, 1e4]),
+    dict(name=[REHAB4.joint_names[0]] * 4, effort=[0, 0, 0, 0]),
+    dict(name=list(REHAB4.joint_names)),
+]
+
+
+def test_malformed_commands_are_rejected_with_diagnostics_and_never_move_the_arm(ros):
+    proc, states, diags = start_bridge(ros)
+    assert trigger(ros, topics.SRV_ENABLE).success
+    n0 = len(states)
+    ros.wait_for(lambda: len(states) >= n0 + 5, 30, 'samples after enable')
+    q_hold = positions(states)
+    pub = ros.node.create_publisher(JointState, topics.JOINT_COMMAND, qos.COMMAND)
+    ros.wait_for(lambda: pub.get_subscription_count() > 0, 30, 'bridge subscribed')
+    for k, fields in enumerate(MALFORMED):
+        msg = JointState(name=fields['name'])
+        for f in ('position', 'velocity', 'effort'):
+            if f in fields:
+                setattr(msg, f, [float(x) for x in fields[f]])
+        pub.publish(msg)
+        ros.wait_for(lambda: any(int(s.values.get('rejected', 0)) >= k + 1
+                                 for s in statuses(diags, 'hardware_bridge: command')), 30,
+                     f'rejection of malformed command {k}: {fields}')
+    errors = [s for s in statuses(diags, 'hardware_bridge: command') if s.level == Level.ERROR]
+    assert errors and all(s.values['field'] for s in errors)
+    assert {'name', 'effort[1]', 'effort[0]', 'effort', 'position[elbow_flexion]'} <= \
+        {s.values['field'] for s in errors}
+    last = statuses(diags, 'hardware_bridge: command')[-1]
+    assert last.values['accepted'] == '0'
+    # held at the enable posture (the position servo's own error only), never driven away
+    for m in states[n0:]:
+        np.testing.assert_allclose(m.position, q_hold, atol=5e-3)
+    assert proc.returncode is None
+
+
+def test_cable4_publishes_cable_states_and_takes_tensions(ros):
+    cable4 = load_robot('cable4')
+    q0 = [float(x) for x in 0.5 * (cable4.lower + cable4.upper)]
+    proc, states, diags = start_bridge(ros, robot='cable4', initial_positions=q0)
+    cables = ros.subscribe(JointState, topics.CABLE_STATES, qos.STATE)
+    ros.wait_for(lambda: len(cables) >= 3, 30, 'cable_states')
+    assert list(cables[-1].name) == list(cable4.cable_names)
+    np.testing.assert_allclose(cables[-1].position, cable4.cable_lengths(np.array(q0)),
+                               atol=1e-9)
+    assert trigger(ros, topics.SRV_ENABLE).success
+    pull = Streamer(ros, topics.CABLE_COMMAND, cable4.cable_names,
+                    effort=[10.0] * len(cable4.cable_names))
+    pull.active = True
+    ros.wait_for(lambda: np.allclose(cables[-1].effort, 10.0), 30, 'tensions applied')
+    ros.wait_for(lambda: np.linalg.norm(positions(states) - q0) > 0.01, 30, 'the arm to move')
+    pull.active = False
+
+
+def test_bad_parameters_exit_with_a_clear_error(ros):
+    proc = ros.start('exo_hardware', 'hardware_bridge',
+                     params={'robot': 'rehab4', 'mode': 'sim', 'command_timeout': -1.0})
+    proc.expect_exit = True
+    assert proc.proc.wait(60) == 1
+    assert 'command_timeout' in proc.log()

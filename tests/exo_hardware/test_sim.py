@@ -1,0 +1,250 @@
+"""Sim loopback: physics against the robot model as oracle, hard stops, servos, cables, states."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from exo_description import load_robot
+
+from exo_hardware.backend import ActuatorCommand, BridgeState
+from exo_hardware.errors import BridgeStateError, ConfigError
+from exo_hardware.sim import SimBackend, SimConfig
+
+FRICTIONLESS = SimConfig(damping=0.0, coulomb=0.0)
+
+
+@pytest.fixture(scope='module')
+def rehab4():
+    return load_robot('rehab4')
+
+
+@pytest.fixture(scope='module')
+def cable4():
+    return load_robot('cable4')
+
+
+def raised_arm(robot):
+    """A posture inside the limits where gravity pulls (upper arm abducted, elbow bent)."""
+    q = 0.5 * (robot.lower + robot.upper)
+    assert np.linalg.norm(robot.gravity_torque(q)) > 1.0
+    return q
+
+
+def enabled(robot, q0, config=SimConfig()):
+    sim = SimBackend(robot, config, initial_positions=q0)
+    sim.open()
+    sim.enable()
+    return sim
+
+
+def energy(robot, sim):
+    q, v = sim.q, sim.v
+    return 0.5 * v @ robot.mass_matrix(q) @ v + robot.potential_energy(q)
+
+
+def test_nothing_moves_while_disabled(rehab4):
+    q0 = raised_arm(rehab4)
+    sim = SimBackend(rehab4, initial_positions=q0)
+    sim.open()
+    assert sim.state is BridgeState.DISABLED
+    sim.write(ActuatorCommand(sim.names, effort=rehab4.effort_limit * 0.5))
+    sim.step(1.0)
+    np.testing.assert_array_equal(sim.q, q0)
+    np.testing.assert_array_equal(sim.v, 0.0)
+
+
+def test_zero_torque_starts_with_the_model_acceleration(rehab4):
+    q0 = raised_arm(rehab4)
+    sim = enabled(rehab4, q0, FRICTIONLESS)
+    sim.write(ActuatorCommand(sim.names, effort=np.zeros(rehab4.nq)))
+    dt = 1e-4
+    sim.step(dt)
+    a_model = rehab4.forward_dynamics(q0, np.zeros(rehab4.nq), np.zeros(rehab4.nq))
+    np.testing.assert_allclose(sim.v / dt, a_model, rtol=1e-6, atol=1e-6)
+
+
+def test_gravity_drops_the_arm_when_enabled_with_zero_torque(rehab4):
+    q0 = raised_arm(rehab4)
+    sim = enabled(rehab4, q0)
+    sim.write(ActuatorCommand(sim.names, effort=np.zeros(rehab4.nq)))
+    u0 = rehab4.potential_energy(q0)
+    for _ in range(50):
+        sim.step(0.01)
+    assert rehab4.potential_energy(sim.q) < u0 - 1.0
+    assert np.all(np.isfinite(sim.q)) and np.all(sim.q >= rehab4.lower) \
+        and np.all(sim.q <= rehab4.upper)
+
+
+def test_frictionless_swing_keeps_its_energy(rehab4):
+    q0 = np.clip(np.array([-0.3, 0.3, 0.2, 0.4]), rehab4.lower, rehab4.upper)
+    sim = enabled(rehab4, q0, SimConfig(physics_hz=10000.0, damping=0.0, coulomb=0.0))
+    sim.write(ActuatorCommand(sim.names, effort=np.zeros(rehab4.nq)))
+    e0 = energy(rehab4, sim)
+    swing = abs(rehab4.potential_energy(q0) - rehab4.potential_energy(np.zeros(4)))
+    for _ in range(20):
+        sim.step(0.01)
+        assert not sim._at_stop.any(), 'the swing hit a hard stop; pick another start'
+    assert abs(energy(rehab4, sim) - e0) < 0.02 * max(swing, 1.0)
+
+
+def test_damping_removes_energy(rehab4):
+    q0 = np.clip(np.array([-0.3, 0.3, 0.2, 0.4]), rehab4.lower, rehab4.upper)
+    sim = enabled(rehab4, q0)
+    sim.write(ActuatorCommand(sim.names, effort=np.zeros(rehab4.nq)))
+    e0 = energy(rehab4, sim)
+    sim.step(1.0)
+    assert energy(rehab4, sim) < e0
+
+
+def test_hard_stop_clamps_the_joint_and_kills_its_velocity(rehab4):
+    q0 = raised_arm(rehab4)
+    sim = enabled(rehab4, q0)
+    tau = np.zeros(rehab4.nq)
+    tau[-1] = rehab4.effort_limit[-1]
+    for _ in range(200):
+        sim.write(ActuatorCommand(sim.names, effort=tau))
+        sim.step(0.01)
+        assert sim.q[-1] <= rehab4.upper[-1]
+    assert sim.q[-1] == rehab4.upper[-1]
+    assert sim.v[-1] == 0.0
+    statuses = sim.poll(10.0)
+    statuses = sim.poll(10.01)
+    assert any(rehab4.joint_names[-1] in s.values.get('at_hard_stop', '') for s in statuses)
+
+
+def test_position_servo_converges_against_gravity(rehab4):
+    sim = enabled(rehab4, np.clip(np.zeros(4), rehab4.lower, rehab4.upper))
+    target = raised_arm(rehab4) + 0.1 * (rehab4.upper - rehab4.lower) * np.array([1, -1, 1, -1])
+    sim.write(ActuatorCommand(sim.names, position=target))
+    for _ in range(300):
+        sim.step(0.01)
+    np.testing.assert_allclose(sim.q, target, atol=1e-3)
+    np.testing.assert_allclose(sim.v, 0.0, atol=1e-2)
+    np.testing.assert_allclose(sim.read().effort, rehab4.gravity_torque(target), atol=0.5)
+
+
+def test_enable_holds_the_position_until_the_first_command(rehab4):
+    q0 = raised_arm(rehab4)
+    sim = enabled(rehab4, q0)
+    for _ in range(200):
+        sim.step(0.01)
+    np.testing.assert_allclose(sim.q, q0, atol=5e-3)
+
+
+def test_velocity_servo_tracks_and_quick_stop_holds(rehab4):
+    q0 = raised_arm(rehab4)
+    sim = enabled(rehab4, q0)
+    vel = np.array([0.0, 0.2, 0.0, 0.0])
+    sim.write(ActuatorCommand(sim.names, velocity=vel))
+    for _ in range(100):
+        sim.step(0.01)
+    np.testing.assert_allclose(sim.v, vel, atol=1e-2)
+    sim.quick_stop()
+    assert sim.state is BridgeState.QUICK_STOP
+    sim.write(ActuatorCommand(sim.names, velocity=vel))   # discarded
+    for _ in range(100):
+        sim.step(0.01)
+    q_stopped = sim.q
+    for _ in range(100):
+        sim.step(0.01)
+    np.testing.assert_allclose(sim.v, 0.0, atol=1e-3)
+    np.testing.assert_allclose(sim.q, q_stopped, atol=1e-3)
+
+
+def test_fault_holds_until_reset_and_enable(rehab4):
+    q0 = raised_arm(rehab4)
+    sim = enabled(rehab4, q0)
+    sim.write(ActuatorCommand(sim.names, effort=np.zeros(4)))
+    sim.inject_fault('test')
+    q_fault = sim.q
+    sim.step(0.5)
+    np.testing.assert_array_equal(sim.q, q_fault)
+    with pytest.raises(BridgeStateError, match='reset_fault'):
+        sim.enable()
+    sim.reset_fault()
+    assert sim.state is BridgeState.DISABLED
+    sim.step(0.5)
+    np.testing.assert_array_equal(sim.q, q_fault)
+    sim.enable()
+    assert sim.state is BridgeState.ENABLED
+
+
+def test_cable_tension_maps_to_joint_torque_and_cables_only_pull(cable4):
+    q0 = raised_arm(cable4)
+    sim = enabled(cable4, q0, FRICTIONLESS)
+    assert sim.names == tuple(cable4.cable_names) and sim.interfaces == {'effort'}
+    tension = np.linspace(-20.0, 40.0, len(sim.names))
+    sim.write(ActuatorCommand(sim.names, effort=tension))
+    dt = 1e-4
+    sim.step(dt)
+    applied = np.clip(tension, 0.0, cable4.tension_max)
+    np.testing.assert_array_equal(sim.read().effort, applied)
+    tau = cable4.cable_jacobian(q0) @ applied
+    np.testing.assert_allclose(sim.read_joints().effort, tau, rtol=1e-9, atol=1e-9)
+    a_model = cable4.forward_dynamics(q0, np.zeros(cable4.nq), tau)
+    np.testing.assert_allclose(sim.v / dt, a_model, rtol=1e-6, atol=1e-6)
+
+
+def test_all_slack_cables_drop_the_arm_like_zero_torque(cable4):
+    q0 = raised_arm(cable4)
+    slack = enabled(cable4, q0)
+    slack.write(ActuatorCommand(slack.names, effort=-np.ones(len(slack.names))))
+    free = SimBackend(cable4, initial_positions=q0, actuation='joint')
+    assert free.names == tuple(cable4.joint_names)
+    free.open()
+    free.enable()
+    free.write(ActuatorCommand(free.names, effort=np.zeros(cable4.nq)))
+    for _ in range(20):
+        slack.step(0.01)
+        free.step(0.01)
+    np.testing.assert_allclose(slack.q, free.q, atol=1e-12)
+    assert np.linalg.norm(slack.q - q0) > 1e-3
+
+
+def test_cable_states_are_lengths_and_their_rates(cable4):
+    q0 = raised_arm(cable4)
+    sim = enabled(cable4, q0)
+    sim.write(ActuatorCommand(sim.names, effort=np.zeros(len(sim.names))))
+    sim.step(0.05)
+    s1 = sim.read()
+    np.testing.assert_allclose(s1.position, cable4.cable_lengths(sim.q), atol=1e-12)
+    dt = 1e-4
+    sim.step(dt)
+    s2 = sim.read()
+    rate = (s2.position - s1.position) / dt
+    np.testing.assert_allclose(s1.velocity, rate, atol=0.02 * max(1e-3, np.abs(rate).max()))
+
+
+def test_cable_robot_is_held_until_the_first_tension_command(cable4):
+    q0 = raised_arm(cable4)
+    sim = enabled(cable4, q0)
+    sim.step(0.5)
+    np.testing.assert_array_equal(sim.q, q0)
+
+
+def test_poll_integrates_the_elapsed_time_and_caps_long_gaps(rehab4):
+    sim = enabled(rehab4, raised_arm(rehab4), SimConfig(max_step_s=0.1))
+    sim.write(ActuatorCommand(sim.names, effort=np.zeros(4)))
+    sim.poll(100.0)
+    st = sim.poll(100.01)
+    assert st[0].values['substeps'] == '20'
+    st = sim.poll(101.01)
+    assert st[0].values['substeps'] == '200' and float(st[0].values['lost_time_s']) > 0.89
+    assert sim.read().stamp_s == 101.01
+
+
+def test_close_is_idempotent_and_leaves_it_disabled(rehab4):
+    sim = enabled(rehab4, raised_arm(rehab4))
+    sim.close()
+    sim.close()
+    assert sim.state is BridgeState.DISABLED
+    with pytest.raises(BridgeStateError):
+        sim.enable()
+
+
+def test_bad_configuration_is_refused(rehab4):
+    with pytest.raises(ConfigError, match='physics_hz'):
+        SimConfig(physics_hz=500.0)
+    with pytest.raises(ConfigError, match='initial_positions'):
+        SimBackend(rehab4, initial_positions=rehab4.upper + 0.1)
+    with pytest.raises(ConfigError, match='damping'):
+        SimBackend(rehab4, SimConfig(damping=[0.1, 0.2]))

@@ -1,0 +1,45 @@
+"""Command watchdog: trips once after `timeout_s` of silence, with the hold for the last interface."""
+from __future__ import annotations
+
+import pytest
+
+from exo_hardware.watchdog import CommandWatchdog
+
+
+def test_not_armed_before_the_first_command():
+    wd = CommandWatchdog(0.2)
+    assert wd.check(100.0) is None and not wd.armed
+
+
+def test_trips_once_after_the_timeout_with_the_interface_hold():
+    wd = CommandWatchdog(0.2)
+    wd.feed(10.0, 'effort')
+    assert wd.check(10.2) is None
+    trip = wd.check(10.21)
+    assert trip is not None and trip.action == 'quick stop' and trip.interface == 'effort'
+    assert trip.silence_s == pytest.approx(0.21)
+    assert wd.check(11.0) is None and wd.trips == 1
+
+
+@pytest.mark.parametrize('interface,action', [('position', 'hold last position'),
+                                              ('velocity', 'zero velocity'),
+                                              ('effort', 'quick stop')])
+def test_hold_depends_on_the_last_interface(interface, action):
+    wd = CommandWatchdog(0.1)
+    wd.feed(0.0, interface)
+    assert wd.check(0.2).action == action
+
+
+def test_feeding_keeps_it_quiet_and_disarm_forgets():
+    wd = CommandWatchdog(0.1)
+    for k in range(100):
+        wd.feed(k * 0.05, 'position')
+        assert wd.check(k * 0.05 + 0.09) is None
+    wd.disarm()
+    assert wd.check(1e6) is None
+
+
+@pytest.mark.parametrize('bad', [0.0, -1.0, float('nan'), float('inf')])
+def test_timeout_must_be_positive_and_finite(bad):
+    with pytest.raises(ValueError):
+        CommandWatchdog(bad)

@@ -1,0 +1,94 @@
+"""record + info + play through real processes over DDS.
+
+Two publisher processes send sensor_msgs/JointState on joint_states and joint_command at
+500 Hz for 10 s with a sequence number in header.frame_id; bag_record must hold every one of
+them, readable with plain rosbags; bag_info must report the counts; bag_play must deliver all
+of them again, in order, with the recorded spacing (timing figures are printed, only a
+generous sanity bound is asserted).
+"""
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from bag_helpers import read_seqs, start_publisher, stop_publisher, wait_for_text
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+
+from exo_msgs_py.bag import bag_info
+
+VENV_LIB = Path(sys.executable).parent.parent / 'lib' / 'exo_msgs_py'
+TOPICS = ('/joint_states', '/joint_command')
+RATE_HZ = 500.0
+SECONDS = 10.0
+
+
+def _timing_errors(recorded_ns: np.ndarray, played_ns: np.ndarray) -> tuple:
+    """|inter-message interval error| [ms] and |drift from the recorded schedule| [ms]."""
+    interval = np.abs(np.diff(played_ns) - np.diff(recorded_ns)) * 1e-6
+    drift = np.abs((played_ns - played_ns[0]) - (recorded_ns - recorded_ns[0])) * 1e-6
+    return interval, drift
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+@pytest.mark.parametrize('storage', ['mcap'])
+def test_record_10s_at_500hz_then_play_back_everything_in_order(ros, tmp_path, storage):
+    bag = tmp_path / 'run'
+    rec = ros.start('exo_msgs_py', 'bag_record',
+                    args=('joint_states', 'joint_command', '-o', str(bag), '-s', storage))
+    wait_for_text(rec.log_path, 'Recording to', 30.0, rec.proc)
+    logs = {t: tmp_path / f'pub{t.replace("/", "_")}.log' for t in TOPICS}
+    pubs = {t: start_publisher(ros.env, logs[t], '--topic', t.lstrip('/'), '--rate-hz',
+                               str(RATE_HZ), '--seconds', str(SECONDS)) for t in TOPICS}
+    for t, p in pubs.items():
+        p.wait(SECONDS + 60.0)
+    sent = {t: stop_publisher(p, logs[t]) for t, p in pubs.items()}
+    assert rec.stop(20.0) == 0, rec.log()
+    assert all(n >= 0.9 * RATE_HZ * SECONDS for n in sent.values()), sent
+
+    # every message, once, in order, readable by rosbags; info agrees
+    recorded = {}
+    for t in TOPICS:
+        rows = read_seqs(bag, t)
+        assert [s for s, _, _ in rows] == list(range(sent[t])), f'{t}: sent {sent[t]}'
+        recorded[t] = np.array([ts for _, _, ts in rows], dtype=np.int64)
+    info = bag_info(bag)
+    assert info.storage == storage
+    assert {t.name: t.count for t in info.topics} == sent
+    assert info.message_count == sum(sent.values())
+    q = info.topic('/joint_states').offered_qos_profiles[0]
+    assert q.reliability.name == 'RELIABLE' and q.durability.name == 'VOLATILE'
+    assert info.topic('/joint_states').type_description_hash.startswith('RIHS01_')
+    out = subprocess.run([str(VENV_LIB / 'bag_info'), str(bag)], capture_output=True,
+                         text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    for t in TOPICS:
+        assert f'Topic: {t} | Type: sensor_msgs/msg/JointState | Count: {sent[t]}' in out.stdout
+    print(out.stdout)
+
+    # play back: every message arrives, in order, with the recorded spacing
+    qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2000,
+                     reliability=ReliabilityPolicy.RELIABLE)
+    got = {t: [] for t in TOPICS}
+    for t in TOPICS:
+        ros.node.create_subscription(
+            JointState, t, lambda m, i, t=t: got[t].append(
+                (int(m.header.frame_id), i['received_timestamp'])), qos)
+    play = ros.start('exo_msgs_py', 'bag_play', args=(str(bag), '--wait-for-subscribers', '30'))
+    ros.wait_for(lambda: play.returncode is not None, SECONDS + 60.0, 'bag_play to finish')
+    assert play.returncode == 0, play.log()
+    ros.wait_for(lambda: all(len(got[t]) >= sent[t] for t in TOPICS), 30.0,
+                 'every played message')
+    for t in TOPICS:
+        assert [s for s, _ in got[t]] == list(range(sent[t])), f'{t}: order or loss'
+        played = np.array([r for _, r in got[t]], dtype=np.int64)
+        interval, drift = _timing_errors(recorded[t], played)
+        span_ratio = (played[-1] - played[0]) / (recorded[t][-1] - recorded[t][0])
+        print(f'{t}: inter-message timing error median {np.median(interval):.3f} ms, '
+              f'p99 {np.percentile(interval, 99):.3f} ms; drift median {np.median(drift):.3f} '
+              f'ms, p99 {np.percentile(drift, 99):.3f} ms; span ratio {span_ratio:.4f}')
+        assert 0.5 < span_ratio < 2.0
