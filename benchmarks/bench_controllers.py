@@ -50,8 +50,9 @@ class NumpyArm:
                 links[link.get('name')] = (0.0, np.zeros(3), np.zeros((3, 3)))
                 continue
             org = inertial.find('origin')
-            xyz = np.array([float(x) for x in (org.get('xyz', '0 0 0') if org is not None else '0 0 0').split()])
-            rpy = [float(x) for x in (org.get('rpy', '0 0 0') if org is not None else '0 0 0').split()]
+            attrs = org.attrib if org is not None else {}
+            xyz = np.array([float(x) for x in attrs.get('xyz', '0 0 0').split()])
+            rpy = [float(x) for x in attrs.get('rpy', '0 0 0').split()]
             m = float(inertial.find('mass').get('value'))
             i = inertial.find('inertia')
             g = {k: float(i.get(k, 0.0)) for k in ('ixx', 'ixy', 'ixz', 'iyy', 'iyz', 'izz')}
@@ -128,7 +129,8 @@ class NumpyArm:
         tau = np.zeros(self.nq)
         f_next, n_next, p_next = np.zeros(3), np.zeros(3), None
         for p, c, f, n, z, k in reversed(forces):
-            n_tot = n + np.cross(c, f) + n_next + (np.cross(p_next - p, f_next) if p_next is not None else 0.0)
+            lever = np.cross(p_next - p, f_next) if p_next is not None else 0.0
+            n_tot = n + np.cross(c, f) + n_next + lever
             f_tot = f + f_next
             if z is not None:
                 tau[k] = z @ n_tot
@@ -249,7 +251,7 @@ def bench_robot(name: str, calls: int) -> list:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--calls', type=int, default=2000)
-    args = parser.parse_args()
+    args, _ = parser.parse_known_args()     # run_all.py passes the same extras to every bench
     print(f'{"robot":12s} {"law":26s} {"suite med/p99 [us]":>20s} {"numpy med/p99 [us]":>20s} '
           f'{"ratio":>7s} {"max |dtau|":>11s}')
     for name in ('rehab4', 'industrial6'):

@@ -103,7 +103,8 @@ def main() -> None:
               f'(ratio to baseline {res["achieved_hz"] / base["achieved_hz"]:.4f}), '
               f'late {res["late"]} of {res["cycles"]} (longest streak '
               f'{res["longest_late_streak"]}), cycle cost median {res["cost_median_us"]:.0f} us '
-              f'p99 {res["cost_p99_us"]:.0f} us ({res["cost_median_us"] * args.rate_hz / 1e4:.1f} % '
+              f'p99 {res["cost_p99_us"]:.0f} us '
+              f'({res["cost_median_us"] * args.rate_hz / 1e4:.1f} % '
               f'of the period), lateness p99 {res["lateness_p99_ms"]:.2f} ms '
               f'max {res["lateness_max_ms"]:.1f} ms')
 

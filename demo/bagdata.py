@@ -63,11 +63,12 @@ def load_run(bag: Path) -> RunData:
         data = RunData(path=bag, start_ns=reader.start_time)
         raw: dict = {}
         for conn, t_ns, payload in reader.messages():
-            data.counts[conn.topic] = data.counts.get(conn.topic, 0) + 1
+            topic = conn.topic.lstrip('/')
+            data.counts[topic] = data.counts.get(topic, 0) + 1
             msg = reader.deserialize(payload, conn.msgtype)
             t_s = (t_ns - reader.start_time) * 1e-9
             if conn.msgtype == 'sensor_msgs/msg/JointState':
-                r = raw.setdefault(conn.topic, {'names': tuple(msg.name), 't': [], 'stamp': [],
+                r = raw.setdefault(topic, {'names': tuple(msg.name), 't': [], 'stamp': [],
                                                 'position': [], 'velocity': [], 'effort': []})
                 if tuple(msg.name) != r['names']:
                     continue
@@ -80,11 +81,12 @@ def load_run(bag: Path) -> RunData:
                                   for p in msg.points])
                 pos = np.array([np.asarray(p.positions, dtype=float) for p in msg.points])
                 data.trajectories.append({'t_s': t_s, 'joint_names': tuple(msg.joint_names),
+                                          'stamp_s': msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9,
                                           'times_s': times, 'positions': pos})
             elif conn.msgtype == 'nav_msgs/msg/Path':
                 pts = np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z]
                                 for p in msg.poses])
-                data.paths.append({'t_s': t_s, 'topic': conn.topic, 'positions': pts})
+                data.paths.append({'t_s': t_s, 'topic': topic, 'positions': pts})
             elif conn.msgtype == 'diagnostic_msgs/msg/DiagnosticArray':
                 for st in msg.status:
                     data.diagnostics.append({'t_s': t_s, 'name': st.name, 'level': int(st.level),

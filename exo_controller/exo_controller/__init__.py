@@ -8,12 +8,13 @@ of the joint_controller node. The cable allocator's names are re-exported when p
 from .computed_torque import ComputedTorque
 from .errors import ControllerError, ControllerInputError
 from .htf import HTF_STEPS, HtfSmoother, htf_argument, htf_arguments, htf_fraction, htf_interval, htf_ramp
-from .joint_control import (GoalInput, JointCommand, JointControlLoop, Law, LoopParams, Mode,
-                            RejectedInput, StateInput, TrajectoryInput)
+from .joint_control import (PARAMETERS, GoalInput, JointCommand, JointControlLoop, Law,
+                            LoopParams, Mode, RejectedInput, StateInput, TrajectoryInput,
+                            load_loop_params)
 from .pd_gravity import PdGravity
 from .position_stream import PositionCommand, PositionStream
 from .reference import JointTrajectoryReference, ReferenceSample
-from .safety import HoldLaw, clamp_effort, clamp_position, clamp_velocity
+from .safety import HoldLaw, clamp_effort, clamp_position, clamp_velocity, sampled_damping
 from .vsd import VirtualSpringDamper, VsdParams, simulate_vsd_joint, vsd_transfer_function
 from .vsdh import LAMBDA_MODES, PlaneConstraint, Vsdh, VsdhTerms
 
@@ -22,20 +23,28 @@ __all__ = [
     'HTF_STEPS', 'HtfSmoother', 'htf_argument', 'htf_arguments', 'htf_fraction', 'htf_interval',
     'htf_ramp',
     'GoalInput', 'JointCommand', 'JointControlLoop', 'Law', 'LoopParams', 'Mode',
-    'RejectedInput', 'StateInput', 'TrajectoryInput',
+    'RejectedInput', 'StateInput', 'TrajectoryInput', 'PARAMETERS', 'load_loop_params',
     'PdGravity', 'PositionCommand', 'PositionStream', 'JointTrajectoryReference',
     'ReferenceSample', 'HoldLaw', 'clamp_effort', 'clamp_position', 'clamp_velocity',
+    'sampled_damping',
     'VirtualSpringDamper', 'VsdParams', 'simulate_vsd_joint', 'vsd_transfer_function',
     'LAMBDA_MODES', 'PlaneConstraint', 'Vsdh', 'VsdhTerms',
 ]
 
-# The cable allocator's modules (helper C's); optional so this package imports without them.
-for _module in ('tension', 'feasibility', 'reaction'):
-    try:
-        _mod = __import__(f'{__name__}.{_module}', fromlist=['__all__'])
-    except Exception:  # a missing or broken allocator module must not break the control laws
-        continue
-    for _name in getattr(_mod, '__all__', ()):
-        globals()[_name] = getattr(_mod, _name)
-        __all__.append(_name)
-del _module
+
+
+def _reexport_allocator() -> None:
+    """The cable allocator's names (helper modules), when they import; never shadowing a law."""
+    import importlib
+    for module in ('tension', 'feasibility', 'reaction'):
+        try:
+            mod = importlib.import_module(f'{__name__}.{module}')
+        except Exception:  # a missing or broken allocator module must not break the laws
+            continue
+        for name in getattr(mod, '__all__', ()):
+            if name not in globals():
+                globals()[name] = getattr(mod, name)
+                __all__.append(name)
+
+
+_reexport_allocator()

@@ -13,10 +13,12 @@ tanh by those two values (``exact_ends=True``, the default) so that k = 0 gives 
 k = N gives exactly tau_md: the joint never jumps at either end of a ramp. The arguments f are
 those of Table 1 either way.
 
-`HtfSmoother` applies Method 2 online, per joint: a change of the demanded torque larger than
-`step_threshold_nm` between two cycles starts a ramp from the torque currently output, over N
-cycles; while ramping, the end value follows the demand (so a moving demand is never held
-back more than N cycles); small changes (the normal evolution of a feedback law) pass through.
+`HtfSmoother` applies Method 2 online, per joint: a step is a demand that departs from the
+linear extrapolation of the two previous demands by more than `step_threshold_nm` (a
+discontinuity, not the smooth evolution of a feedback law, however fast, which passes
+through). A step starts a ramp from the torque currently output, over N cycles; while
+ramping, the end value follows the demand, so a moving demand is never held back more than N
+cycles, and a ramp runs to its end before another can start.
 `ramp_from(tau)` starts a ramp explicitly, e.g. from zero after enable or fault recovery, or
 when the controller switches law.
 """
@@ -107,6 +109,7 @@ class HtfSmoother:
         self._start = np.zeros(self.n)
         self._k = np.full(self.n, len(self._fractions) - 1)
         self._last_demand: Optional[np.ndarray] = None
+        self._prev_demand: Optional[np.ndarray] = None
         self._output: Optional[np.ndarray] = None
 
     @property
@@ -126,6 +129,7 @@ class HtfSmoother:
         """Forget the history: the next demand passes through unsmoothed."""
         self._k[:] = len(self._fractions) - 1
         self._last_demand = None
+        self._prev_demand = None
         self._output = None
 
     def ramp_from(self, tau_from, joints=None) -> None:
@@ -143,6 +147,7 @@ class HtfSmoother:
                         else np.where(mask, tau_from, self._output))
         self._last_demand = (tau_from.copy() if self._last_demand is None
                              else np.where(mask, tau_from, self._last_demand))
+        self._prev_demand = self._last_demand.copy()
 
     def step(self, demand) -> np.ndarray:
         """The torque to output this cycle for the demanded `demand` (n,) [N m]."""
@@ -154,14 +159,17 @@ class HtfSmoother:
             self._last_demand = demand.copy()
             self._output = demand.copy()
             return demand.copy()
-        jump = np.abs(demand - self._last_demand) > self.threshold
+        last = len(self._fractions) - 1
+        trend = self._last_demand if self._prev_demand is None else \
+            2.0 * self._last_demand - self._prev_demand
+        jump = (np.abs(demand - trend) > self.threshold) & (self._k >= last)
         if np.any(jump):
             self._start = np.where(jump, self._output, self._start)
             self._k = np.where(jump, 0, self._k)
-        last = len(self._fractions) - 1
         self._k = np.minimum(self._k + 1, last)
         frac = self._fractions[self._k]
         out = np.where(self._k >= last, demand, self._start + frac * (demand - self._start))
+        self._prev_demand = self._last_demand
         self._last_demand = demand.copy()
         self._output = out
         return out.copy()

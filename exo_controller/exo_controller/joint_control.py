@@ -24,17 +24,20 @@ Each `step(now_s, state=None, reference=None)` first takes the new inputs given 
 3. torque laws: law torque -> per-joint VSD softening (track mode) -> clamp to the URDF
    effort limits (WARN naming the joints) -> HTF smoothing of every step, and an HTF ramp at
    each change of mode and from zero at the first command or after a state fault, so a joint
-   never jumps; `position` law: reference streamed at `stream_rate_hz`, clamped to the joint
+   never jumps (VSDH: HTF acts on the torque without the plane term and the constraint force
+   is solved for the smoothed torque, so a ramp does not push the end point off the plane); `position` law: reference streamed at `stream_rate_hz`, clamped to the joint
    and velocity limits.
 """
 from __future__ import annotations
 
 import enum
 import math
-from dataclasses import dataclass, fields
+from pathlib import Path
+from dataclasses import dataclass, fields, replace
 from typing import Any, Mapping, Optional, Sequence, Union
 
 import numpy as np
+import yaml
 
 from exo_msgs_py.conversions import Level, Status
 
@@ -49,7 +52,8 @@ from .vsd import VirtualSpringDamper, VsdParams
 from .vsdh import LAMBDA_MODES, Vsdh
 
 __all__ = ['Law', 'Mode', 'LoopParams', 'PARAMETERS', 'StateInput', 'TrajectoryInput', 'GoalInput',
-           'RejectedInput', 'JointCommand', 'JointControlLoop']
+           'RejectedInput', 'JointCommand', 'JointControlLoop', 'config_dir', 'load_defaults',
+           'load_loop_params']
 
 STATUS_NAME = 'joint_controller'
 
@@ -79,7 +83,9 @@ class LoopParams:
     vsdh_stiffness: Sequence[float] = (400.0, 400.0, 400.0)
     lambda_mode: str = 'constraint'
     lambda_gain: float = 50.0
-    plane_omega_rad_s: float = 30.0
+    plane_omega_rad_s: float = 0.0      # 0: 0.3 * rate_hz (the plane decay per sample period)
+    spring_saturation_m: float = 0.05
+    posture_gain: Sequence[float] = (0.0,)
     plane_zeta: float = 1.0
     hold_kp: Sequence[float] = (50.0,)
     hold_kd: Sequence[float] = (5.0,)
@@ -116,6 +122,7 @@ PARAMETERS = {
     'vsdh.damping': 'vsdh_damping', 'vsdh.stiffness': 'vsdh_stiffness',
     'vsdh.lambda_mode': 'lambda_mode', 'vsdh.lambda_gain': 'lambda_gain',
     'vsdh.plane_omega': 'plane_omega_rad_s', 'vsdh.plane_zeta': 'plane_zeta',
+    'vsdh.spring_saturation': 'spring_saturation_m', 'vsdh.posture_gain': 'posture_gain',
     'hold.kp': 'hold_kp', 'hold.kd': 'hold_kd',
     'htf_steps': 'htf_steps', 'htf_step_threshold': 'htf_step_threshold_nm',
     'vsd.enabled': 'vsd_enabled', 'vsd.j_m': 'vsd_j_m', 'vsd.b_m': 'vsd_b_m',
@@ -142,6 +149,17 @@ class TrajectoryInput:
     trajectory: JointTrajectoryReference
     start_s: float
     received_s: float
+
+    @classmethod
+    def from_arrays(cls, arrays, received_s: float, clock_offset_s: float = 0.0) -> 'TrajectoryInput':
+        """From validated `TrajectoryArrays`: time 0 at the header stamp mapped onto the loop's
+        time base (`stamp + clock_offset_s`), or at `received_s` when the stamp is zero.
+
+        The node passes clock_offset_s = monotonic now - ROS now; a replay whose loop time is
+        the bag's ROS time passes 0.
+        """
+        start = received_s if arrays.stamp_ns == 0 else arrays.stamp_ns * 1e-9 + clock_offset_s
+        return cls(JointTrajectoryReference.from_arrays(arrays), start, received_s)
 
 
 @dataclass(frozen=True)
@@ -179,6 +197,40 @@ def _robot_array(values, n: int, field_name: str) -> np.ndarray:
     return joint_gains(arr, n, field_name)
 
 
+def config_dir() -> Path:
+    """This package's config folder: the source tree, else the installed share folder."""
+    here = Path(__file__).resolve().parent.parent / 'config'
+    if here.is_dir():
+        return here
+    from ament_index_python.packages import get_package_share_directory
+    return Path(get_package_share_directory('exo_controller')) / 'config'
+
+
+def load_defaults(robot: str) -> dict:
+    """Flat {dotted name: value} from config/joint_controller_<robot>.yaml ({} if none)."""
+    path = config_dir() / f'joint_controller_{robot}.yaml'
+    if not path.is_file():
+        return {}
+    doc = yaml.safe_load(path.read_text()) or {}
+    params = next(iter(doc.values())).get('ros__parameters', {}) if doc else {}
+    flat = {}
+
+    def walk(prefix, node):
+        for k, v in node.items():
+            name = f'{prefix}{k}'
+            if isinstance(v, dict):
+                walk(name + '.', v)
+            else:
+                flat[name] = v
+    walk('', params)
+    return flat
+
+
+def load_loop_params(robot: str, **overrides) -> LoopParams:
+    """LoopParams from config/joint_controller_<robot>.yaml, with `overrides` (field names)."""
+    return replace(LoopParams.from_mapping(load_defaults(robot)), **overrides)
+
+
 class JointControlLoop:
     """Reference selection, staleness, hold, law, VSD, clamp and HTF for one arm."""
 
@@ -198,8 +250,9 @@ class JointControlLoop:
         if not (math.isfinite(params.reference_timeout_s) and params.reference_timeout_s >= 0.0):
             raise ControllerInputError(f'reference_timeout_s={params.reference_timeout_s} must be >= 0')
         self.params = params
-        self.hold_law = HoldLaw(robot, _robot_array(params.hold_kp, n, 'hold_kp'),
-                                _robot_array(params.hold_kd, n, 'hold_kd'))
+        period = 1.0 / params.rate_hz
+        self.hold_law = HoldLaw(robot, _robot_array(params.hold_kp, n, 'hold.kp'),
+                                _robot_array(params.hold_kd, n, 'hold.kd'), period)
         self.vsdh: Optional[Vsdh] = None
         self.tracker = None
         if self.law is Law.VSDH:
@@ -208,12 +261,16 @@ class JointControlLoop:
             stiff = np.asarray(params.vsdh_stiffness, dtype=float)
             if stiff.size == 1:
                 stiff = np.full(3, float(stiff.reshape(-1)[0]))
-            self.vsdh = Vsdh(robot, _robot_array(params.vsdh_damping, n, 'vsdh_damping'), stiff,
-                             params.lambda_mode, params.lambda_gain, params.plane_omega_rad_s,
-                             params.plane_zeta)
+            omega = params.plane_omega_rad_s or 0.3 * params.rate_hz
+            self.vsdh = Vsdh(robot, _robot_array(params.vsdh_damping, n, 'vsdh.damping'), stiff,
+                             params.lambda_mode, params.lambda_gain, omega, params.plane_zeta,
+                             sample_period_s=period,
+                             spring_saturation_m=params.spring_saturation_m,
+                             posture_gain=_robot_array(params.posture_gain, n, 'vsdh.posture_gain'))
         elif self.law is Law.PD_GRAVITY:
             self.tracker = PdGravity(robot, _robot_array(params.pd_kp, n, 'pd_gravity.kp'),
-                                     _robot_array(params.pd_kd, n, 'pd_gravity.kd'))
+                                     _robot_array(params.pd_kd, n, 'pd_gravity.kd'),
+                                     sample_period_s=period)
         elif self.law is Law.COMPUTED_TORQUE:
             self.tracker = ComputedTorque(robot, _robot_array(params.ct_kp, n, 'computed_torque.kp'),
                                           _robot_array(params.ct_kd, n, 'computed_torque.kd'))
@@ -360,13 +417,15 @@ class JointControlLoop:
         entering = mode is not self._mode
         if mode is Mode.HOLD and (entering or self._q_hold is None):
             self._q_hold = q.copy()
-        values['mode'] = mode.value
         if self.law is Law.POSITION:
             cmd, extra_level = self._position_command(now_s, mode, target, entering, problems)
         else:
             cmd, extra_level = self._torque_command(now_s, dt, q, v, mode, target, entering,
                                                     state_fault is not None, problems, values)
         level = max(level, extra_level)
+        if cmd is not None:
+            mode = cmd.mode
+        values['mode'] = mode.value
         self._mode = mode
         self._was_state_fault = state_fault is not None
         message = '; '.join(problems) if problems else f'{mode.value}ing with {self.law.value}'
@@ -409,10 +468,18 @@ class JointControlLoop:
 
     def _torque_command(self, now_s, dt, q, v, mode, target, entering, state_fault, problems,
                         values):
+        level = Level.OK
+        if self._last_output is None:
+            self.htf.ramp_from(np.zeros(self.n))
+        elif entering or (self._was_state_fault and not state_fault):
+            self.htf.ramp_from(self._last_output)
+        smoothed = False
         if mode is Mode.HOLD:
             tau = self.hold_law.step(now_s, q, v, self._q_hold)
         elif self.law is Law.VSDH:
-            tau = self.vsdh.step(now_s, q, v, target)
+            # HTF on the torque without the plane term, the constraint force solved after it
+            tau = self.vsdh.step(now_s, q, v, target, tau0_filter=self.htf.step)
+            smoothed = True
             if self.vsdh.last is not None and self.vsdh.plane is not None:
                 values['plane_distance_m'] = f'{self.vsdh.last.plane_distance_m:.3e}'
             values['goal_error_m'] = f'{float(np.linalg.norm(self.vsdh.last.dx)):.3e}'
@@ -421,23 +488,19 @@ class JointControlLoop:
         if not np.all(np.isfinite(tau)):
             problems.append('law produced a non-finite torque: holding')
             self._ref, self._ref_error = None, 'law produced a non-finite torque'
-            tau = self.hold_law.step(now_s, q, v, q)
-            mode = Mode.HOLD
+            self._q_hold = q.copy()
+            tau = self.hold_law.step(now_s, q, v, self._q_hold)
+            mode, level, entering = Mode.HOLD, Level.ERROR, True
         if mode is Mode.TRACK and np.any(self.vsd.enabled):
             if entering:
                 self.vsd.reset(q, v, tau if self._last_output is None else self._last_output)
             tau = self.vsd.step(tau, q, v, dt)
-        level = Level.OK
         tau, clamped = clamp_effort(tau, self.robot.effort_limit)
         if np.any(clamped):
-            level = Level.WARN
+            level = max(level, Level.WARN)
             problems.append('effort clamped to the URDF limits on '
                             f'{[self.names[i] for i in np.flatnonzero(clamped)]}')
-        if self._last_output is None:
-            self.htf.ramp_from(np.zeros(self.n))
-        elif entering or (self._was_state_fault and not state_fault):
-            self.htf.ramp_from(self._last_output)
-        out = self.htf.step(tau)
+        out = tau if smoothed else self.htf.step(tau)
         self._last_output = out
         values['max_abs_effort_nm'] = f'{float(np.max(np.abs(out))):.3f}'
         return JointCommand(self.names, effort=out, mode=mode), level

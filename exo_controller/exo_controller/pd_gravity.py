@@ -5,7 +5,9 @@
 Paper 002 prints the derivative term as ``-K_d q_dot`` (regulation form); for tracking a moving
 q_d(t) the damping acts on the velocity error, which is the same law when q_d_dot = 0 and
 removes the lag of ``-K_d q_dot`` along a trajectory. `velocity_error=False` gives the printed
-form. Gains are per joint, (n,), in N m/rad and N m s/rad.
+form. Gains are per joint, (n,), in N m/rad and N m s/rad. With `sample_period_s` the
+damping term is `safety.sampled_damping` (the same law for slow modes, stable for modes of
+almost no inertia, e.g. rehab4 near its shoulder gimbal lock, when held over a period).
 """
 from __future__ import annotations
 
@@ -14,6 +16,7 @@ from typing import Optional
 import numpy as np
 
 from .errors import ControllerInputError
+from .safety import sampled_damping
 
 __all__ = ['PdGravity', 'joint_gains']
 
@@ -33,8 +36,10 @@ def joint_gains(values, n: int, field: str) -> np.ndarray:
 class PdGravity:
     """tau = kp (q_d - q) + kd (v_d - v) + g(q) for a robot of the Robot model API."""
 
-    def __init__(self, robot, kp, kd, velocity_error: bool = True) -> None:
+    def __init__(self, robot, kp, kd, velocity_error: bool = True,
+                 sample_period_s: Optional[float] = None) -> None:
         self.robot = robot
+        self.sample_period_s = sample_period_s
         self.kp = joint_gains(kp, robot.nq, 'kp')
         self.kd = joint_gains(kd, robot.nq, 'kd')
         self.velocity_error = bool(velocity_error)
@@ -43,6 +48,7 @@ class PdGravity:
         """Joint torque (n,) [N m]; `a_d` is accepted for a common signature and unused."""
         q = np.asarray(q, dtype=float)
         v = np.asarray(v, dtype=float)
-        damping = v - np.asarray(v_d, dtype=float) if (self.velocity_error and v_d is not None) else v
-        return self.kp * (np.asarray(q_d, dtype=float) - q) - self.kd * damping \
-            + self.robot.gravity_torque(q)
+        e_dot = v - np.asarray(v_d, dtype=float) if (self.velocity_error and v_d is not None) else v
+        damping = (-self.kd * e_dot if self.sample_period_s is None else
+                   sampled_damping(self.robot.mass_matrix(q), self.kd, e_dot, self.sample_period_s))
+        return self.kp * (np.asarray(q_d, dtype=float) - q) + damping + self.robot.gravity_torque(q)

@@ -97,7 +97,8 @@ class ReactionModel:
                  shoulder_joint: Optional[str] = None, elbow_joint: Optional[str] = None) -> None:
         geometry = getattr(robot, 'cable_geometry', None)
         if geometry is None:
-            raise ControllerInputError(f'robot {getattr(robot, "name", robot)!r} has no cable geometry')
+            name = getattr(robot, 'name', robot)
+            raise ControllerInputError(f'robot {name!r} has no cable geometry')
         self.robot = robot
         self.model = robot.model
         self.data = self.model.createData()

@@ -37,17 +37,24 @@ def _gains(values, n: int, field: str) -> np.ndarray:
 
 
 class HoldLaw:
-    """Hold `q_hold` with gravity compensation: tau = g(q) + kp (q_hold - q) - kd v."""
+    """Hold `q_hold` with gravity compensation: tau = g(q) + kp (q_hold - q) - kd v.
 
-    def __init__(self, robot, kp, kd) -> None:
+    With `sample_period_s` the damping term is `sampled_damping` (stable at any rate).
+    """
+
+    def __init__(self, robot, kp, kd, sample_period_s=None) -> None:
         self.robot = robot
         self.kp = _gains(kp, robot.nq, 'hold.kp')
         self.kd = _gains(kd, robot.nq, 'hold.kd')
+        self.sample_period_s = sample_period_s
 
     def step(self, t: float, q, v, q_hold) -> np.ndarray:
         q = np.asarray(q, dtype=float)
+        v = np.asarray(v, dtype=float)
+        damping = (-self.kd * v if self.sample_period_s is None else
+                   sampled_damping(self.robot.mass_matrix(q), self.kd, v, self.sample_period_s))
         return (self.robot.gravity_torque(q) + self.kp * (np.asarray(q_hold, dtype=float) - q)
-                - self.kd * np.asarray(v, dtype=float))
+                + damping)
 
 
 def clamp_effort(tau, effort_limit) -> tuple:

@@ -13,7 +13,8 @@ T = T_bar + N(A) m (Eqs. 3-4):
   from the previous solution; polishing makes the active set exact.
 - `min_sum`: the nullspace LP of Eq. 5, min c^T m over t_min <= T_bar + N m <= t_max, by HiGHS.
   The paper's objective sum(m_i) depends on the arbitrary basis N(A); we use c = N^T 1, so the
-  objective is the total tension 1^T T (basis independent; the same LP up to the constant 1^T T_bar).
+  objective is the total tension 1^T T (basis independent; the same LP up to the constant
+  1^T T_bar).
 - `safety`: Eq. 13, min max(R_fs, R_taus, R_fe, R_taue) with R = |reaction| / critical value
   (shoulder force 100 N, shoulder moment 4 N m, elbow force 20 N, elbow moment 1 N m; paper 002
   Sec. V). The reactions are affine in T (see `reaction.ReactionMap`), so Eq. 13 is the convex
@@ -31,7 +32,6 @@ from __future__ import annotations
 import enum
 import time
 from dataclasses import dataclass
-from typing import Optional
 
 import numpy as np
 import osqp
@@ -115,6 +115,12 @@ class TensionSolver:
         self._ax[:, n] = 1.0
         self._lower = np.concatenate([np.zeros(n), self.t_min])
         self._upper = np.concatenate([np.zeros(n), self.t_max])
+        # osqp's Python wrapper spends more time per call (an info namespace per solve, limit
+        # clamping per update) than the 16-row QP itself; use the solver object it wraps when
+        # it has the methods the wrapper calls (osqp 1.x), the public API otherwise.
+        raw = getattr(self._qp, '_solver', None)
+        needed = ('update_data_vec', 'update_data_mat', 'solve', 'solution', 'info')
+        self._raw = raw if all(hasattr(raw, a) for a in needed) else None
 
     # -- public ----------------------------------------------------------------------------
     def solve(self, jacobian, tau, reaction=None) -> AllocationResult:
@@ -144,28 +150,38 @@ class TensionSolver:
         self._ax[:, :n] = jac.T
         self._lower[:n] = tau
         self._upper[:n] = tau
-        self._qp.update(Ax=self._ax.ravel(), l=self._lower, u=self._upper)
-        res = self._qp.solve(raise_error=False)
-        if self._accept(jac, tau, res):
-            return res.x, True, f'osqp {res.info.status}'
-        if res.info.status_val in (osqp.SolverStatus.OSQP_PRIMAL_INFEASIBLE,
-                                   osqp.SolverStatus.OSQP_PRIMAL_INFEASIBLE_INACCURATE):
+        x, status = self._qp_solve(update=True)
+        if self._accept(jac, tau, x, status):
+            return x, True, 'osqp solved'
+        if status in (osqp.SolverStatus.OSQP_PRIMAL_INFEASIBLE,
+                      osqp.SolverStatus.OSQP_PRIMAL_INFEASIBLE_INACCURATE):
             return self._nearest(jac, tau)
         # inaccurate or unpolished: one tight re-solve from this warm start, then the fallback
         self._qp.update_settings(**_OSQP_TIGHT)
         try:
-            res = self._qp.solve(raise_error=False)
+            x, status = self._qp_solve(update=False)
         finally:
             self._qp.update_settings(**{k: _OSQP_SETTINGS[k] for k in _OSQP_TIGHT})
-        if self._accept(jac, tau, res):
-            return res.x, True, f'osqp {res.info.status} (tight re-solve)'
+        if self._accept(jac, tau, x, status):
+            return x, True, 'osqp solved (tight re-solve)'
         return self._nearest(jac, tau)
 
-    def _accept(self, jac, tau, res) -> bool:
-        x = res.x
-        if x is None or res.info.status_val != osqp.SolverStatus.OSQP_SOLVED:
-            return False
-        if not np.all(np.isfinite(x)):
+    def _qp_solve(self, update: bool):
+        """Update A, l = u = tau and solve (warm-started); returns (x or None, status value)."""
+        raw = self._raw
+        if raw is not None:
+            if update:
+                raw.update_data_vec(q=None, l=self._lower, u=self._upper)
+                raw.update_data_mat(P_x=None, P_i=None, A_x=self._ax.ravel(), A_i=None)
+            raw.solve()
+            return np.array(raw.solution.x), int(raw.info.status_val)
+        if update:
+            self._qp.update(Ax=self._ax.ravel(), l=self._lower, u=self._upper)
+        res = self._qp.solve(raise_error=False)
+        return (None if res.x is None else np.array(res.x)), int(res.info.status_val)
+
+    def _accept(self, jac, tau, x, status) -> bool:
+        if x is None or status != osqp.SolverStatus.OSQP_SOLVED or not np.all(np.isfinite(x)):
             return False
         x = np.clip(x, self.t_min, self.t_max)
         return float(np.max(np.abs(jac @ x - tau))) <= self.residual_tol_nm
@@ -262,7 +278,8 @@ class TensionSolver:
             raise ControllerInputError(
                 f'jacobian.shape={jac.shape} but ({self.n_joints}, {self.n_cables}) is required')
         if tau_arr.shape != (self.n_joints,):
-            raise ControllerInputError(f'tau.shape={tau_arr.shape} but ({self.n_joints},) is required')
+            raise ControllerInputError(
+                f'tau.shape={tau_arr.shape} but ({self.n_joints},) is required')
         if not np.all(np.isfinite(jac)):
             raise ControllerInputError('jacobian is not finite')
         if not np.all(np.isfinite(tau_arr)):
@@ -293,7 +310,8 @@ class TensionAllocator:
     def __init__(self, robot, method: str | AllocationMethod = AllocationMethod.MIN_NORM,
                  t_min=None, t_max=None, **solver_options) -> None:
         if not getattr(robot, 'is_cable_driven', False):
-            raise ControllerInputError(f'robot {getattr(robot, "name", robot)!r} is not cable driven')
+            name = getattr(robot, 'name', robot)
+            raise ControllerInputError(f'robot {name!r} is not cable driven')
         self.robot = robot
         self.solver = TensionSolver(
             robot.nq, len(robot.cable_names),

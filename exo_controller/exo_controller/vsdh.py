@@ -20,8 +20,11 @@ The multiplier lambda, three readings (`lambda_mode`):
 - ``'constant'``: lambda = lambda_d as printed (Sec. 4.3: 50). A constant times J_phi^T is a
   constant-direction push, not a constraint: it drives the end point *off* the plane.
 - ``'penalty'``: lambda = lambda_d * phi(q): a spring of stiffness lambda_d |n|^2 [N/m] along the
-  normal. With |n| ~ 0.2 m^2 for Sec. 4.1 and lambda_d = 50 it is ~2 N/m, far weaker than the
-  gravity and inertia coupling, so B leaves the plane about as much as without it.
+  normal. With |n| = 0.31 m^2 for Sec. 4.1 and lambda_d = 50 it is 4.7 N/m, far weaker than the
+  inertial coupling, so B leaves the plane about as much as without it.
+
+  Measured on rehab4, Sec. 4.1 with the paper's Eq. 19 gains over 5 s (test_vsdh.py): largest
+  plane distance 0.39 m (constant), 66 mm (penalty), 68 mm (no term), 3e-11 m (constraint).
 - ``'constraint'`` (default): Arimoto's reading, lambda(t) is the constraint force. Each cycle
   it is solved from the model so that phi obeys phi_ddot + 2 zeta w phi_dot + w^2 phi = 0:
   with tau = tau_0 - lambda J_phi^T and q_ddot = M^-1 (tau - h),
@@ -43,6 +46,19 @@ relative mode carries only the gimbal links, ~6e-4 kg m^2: c T / h > 2 at 1 kHz 
 With a period given, the damping term is the one that decays each mode over the period as
 -C q_dot would (`safety.sampled_damping`); it equals -C q_dot in the limit T -> 0. None (the
 default) is the continuous law as printed.
+
+Spring saturation (`spring_saturation_m` > 0, off by default): the spring acts on dx clipped
+to that length, so a far target does not ask for K |dx| at once (paper 001 Sec. 4.1 starts
+0.63 m away: with a stiffness that settles to 1 mm in 5 s that is hundreds of newtons, beyond
+the joints' effort limits, and a clamped torque would break the plane constraint). Near the
+target (|dx| below the saturation) it is Eq. 19 unchanged.
+
+Posture (`posture_gain` > 0, off by default): Eq. 19 leaves the arm's self-motion (the elbow
+swinging about the line O-B, which the plane term does not fix since phi depends on B only)
+to the damping alone; on Sec. 4.1 it ends with q3 near -70 deg, outside rehab4's [-45, 75] deg.
+A joint spring toward `posture` (default: the middle of the joint ranges), projected into the
+dynamically consistent null space of J_x, steers the self-motion without accelerating B (and
+the constraint force is solved after it, so the plane is kept).
 
 Target: fixed x_d (`set_goal`), or a moving x_d(t) passed to `step` (e.g. the end point of a
 reference trajectory's current sample) with the plane built from the start point and the
@@ -110,7 +126,9 @@ class Vsdh:
     def __init__(self, robot, damping, stiffness, lambda_mode: str = 'constraint',
                  lambda_gain: float = 50.0, plane_omega_rad_s: float = 30.0,
                  plane_zeta: float = 1.0, gravity_compensation: bool = True,
-                 sample_period_s: Optional[float] = None) -> None:
+                 sample_period_s: Optional[float] = None,
+                 spring_saturation_m: float = 0.0, posture_gain=0.0,
+                 posture=None) -> None:
         n = robot.nq
         self.robot = robot
         self.damping = joint_gains(damping, n, 'damping')
@@ -136,6 +154,12 @@ class Vsdh:
         if sample_period_s is not None and not (np.isfinite(sample_period_s) and sample_period_s > 0):
             raise ControllerInputError(f'sample_period_s={sample_period_s} must be > 0 or None')
         self.sample_period_s = sample_period_s
+        if not (np.isfinite(spring_saturation_m) and spring_saturation_m >= 0.0):
+            raise ControllerInputError(f'spring_saturation_m={spring_saturation_m} must be >= 0')
+        self.spring_saturation_m = float(spring_saturation_m)
+        self.posture_gain = joint_gains(posture_gain, n, 'posture_gain')
+        self.posture = (0.5 * (np.asarray(robot.lower) + np.asarray(robot.upper)) if posture is None
+                        else check_vector(posture, n, 'posture'))
         self.model = robot.model
         self.data = robot.model.createData()
         self.frame_id = robot.end_frame_id
@@ -168,8 +192,13 @@ class Vsdh:
                                        pin.LOCAL_WORLD_ALIGNED)[:3]
         return x, jac, drift
 
-    def step(self, t: float, q, v, x_d=None) -> np.ndarray:
-        """Joint torque (n,) [N m]; `x_d` (3,) overrides the stored target for this cycle."""
+    def step(self, t: float, q, v, x_d=None, tau0_filter=None) -> np.ndarray:
+        """Joint torque (n,) [N m]; `x_d` (3,) overrides the stored target for this cycle.
+
+        `tau0_filter` (e.g. an HTF smoother's `step`) is applied to the torque without the
+        plane term before the constraint force is solved for it, so smoothing never breaks
+        the constraint.
+        """
         q = np.asarray(q, dtype=float)
         v = np.asarray(v, dtype=float)
         target = self.x_d if x_d is None else np.asarray(x_d, dtype=float)
@@ -177,19 +206,29 @@ class Vsdh:
             raise ControllerInputError('VSDH has no target: call set_goal or pass x_d')
         x, jac, drift = self._kinematics(q, v)
         dx = x - target
+        dx_spring = dx
+        if self.spring_saturation_m > 0.0:
+            norm = float(np.linalg.norm(dx))
+            if norm > self.spring_saturation_m:
+                dx_spring = dx * (self.spring_saturation_m / norm)
         if self.cartesian_stiffness:
-            tau = -jac.T @ (self.stiffness * dx)
+            tau = -jac.T @ (self.stiffness * dx_spring)
         else:
-            tau = -self.stiffness * (jac.T @ dx)
+            tau = -self.stiffness * (jac.T @ dx_spring)
         mass = None
+        if np.any(self.posture_gain > 0.0):
+            mass = self._mass(q)
+            tau += self._null_space(mass, jac) @ (self.posture_gain * (self.posture - q))
         if self.sample_period_s is None:
             tau -= self.damping * v
         else:
-            mass = self._mass(q)
+            mass = self._mass(q) if mass is None else mass
             tau += sampled_damping(mass, self.damping, v, self.sample_period_s)
         g = pin.computeGeneralizedGravity(self.model, self.data, q)
         if self.gravity_compensation:
             tau += g
+        if tau0_filter is not None:
+            tau = np.asarray(tau0_filter(tau), dtype=float)
         lam, phi, dist = 0.0, float('nan'), float('nan')
         if self.uses_plane:
             if self.plane is None:
@@ -208,6 +247,16 @@ class Vsdh:
             tau = tau - lam * j_phi
         self.last = VsdhTerms(tau=tau.copy(), dx=dx, lam=lam, phi=phi, plane_distance_m=dist)
         return tau
+
+    @staticmethod
+    def _null_space(mass, jac) -> np.ndarray:
+        """Dynamically consistent null-space projector N^T = I - J^T Jbar^T of the end point.
+
+        A torque N^T tau_0 causes no end-point acceleration (Jbar = M^-1 J^T (J M^-1 J^T)^-1).
+        """
+        minv_jt = np.linalg.solve(mass, jac.T)
+        lam = np.linalg.pinv(jac @ minv_jt, rcond=1e-8)
+        return np.eye(mass.shape[0]) - jac.T @ (lam @ minv_jt.T)
 
     def _mass(self, q) -> np.ndarray:
         mass = pin.crba(self.model, self.data, q)

@@ -9,62 +9,63 @@
 # elbow, both pointing down -y; "front" is -x, "outer" is +z).
 # The numbers come from a random search (seeded, 200 trials) over cuff height and radius, cuff
 # positions along the arm, attachment angles around the arm and motor angles, maximising the share
-# of 162 wrist points in front of the body (the most frequently used volume, paper 002 Fig. 3)
+# of 160 wrist points in front of the body (the most frequently used volume, paper 002 Fig. 3)
 # where gravity can be held with tensions in [tension_min_n, tension_max_n] (a linear program,
-# paper 002 Eq. 5): 79 % of them, including both wrist points of paper 002 Sec. V.
+# paper 002 Eq. 5), with a bonus for the two wrist points of paper 002 Sec. V: gravity can be
+# held at about 80 % of them (82 % of another 295 such points), and at both paper points.
 #
 # To describe your own device, copy this file and pass it to
 #   load_robot('/path/cable4.urdf', cable_geometry='/path/my_geometry.yaml').
 shoulder_cuff:
   frame: base_link
-  # arc resting on the shoulder, 0.043 m above the joint centre, radius 0.124 m;
+  # arc resting on the shoulder, 0.039 m above the joint centre, radius 0.113 m;
   # angle 0 = front (axis_a), pi/2 = outward (axis_b), pi = back; negative angles wrap the
   # front end of the arc a little toward the chest
-  center_m: [0.0, 0.043, 0.0]
-  radius_m: 0.124
+  center_m: [0.0, 0.039, 0.0]
+  radius_m: 0.113
   axis_a: [-1.0, 0.0, 0.0]
   axis_b: [0.0, 0.0, 1.0]
 # angular positions of the 6 motors on the cuff [rad], motor i drives cable i+1
 # (settable: paper 002 Sec. III-B optimises them; see Robot.with_motor_angles)
-motor_angles_rad: [3.29, -0.50, -0.36, 0.44, 0.73, 2.89]
+motor_angles_rad: [3.24, -0.47, -0.35, 0.62, 0.05, 2.54]
 cables:
-  # upper-arm cuff: ring of radius 0.069 m around the humerus, 0.142 m below the shoulder centre
+  # upper-arm cuff: ring of radius 0.067 m around the humerus, 0.127 m below the shoulder centre
   - name: cable_1
     motor: 0
     route:
-      - {frame: upper_arm, position_m: [-0.067, -0.142, 0.018]}   # front, slightly outer
+      - {frame: upper_arm, position_m: [-0.055, -0.127, 0.039]}   # front, outer side
     tension_min_n: 5.0
     tension_max_n: 150.0
   - name: cable_2
     motor: 1
     route:
-      - {frame: upper_arm, position_m: [-0.069, -0.142, 0.001]}   # front
+      - {frame: upper_arm, position_m: [-0.067, -0.127, 0.002]}   # front
     tension_min_n: 5.0
     tension_max_n: 150.0
   - name: cable_3
     motor: 2
     route:
-      - {frame: upper_arm, position_m: [0.059, -0.142, -0.035]}   # back, inner side
+      - {frame: upper_arm, position_m: [0.060, -0.127, 0.030]}    # back, outer side
     tension_min_n: 5.0
     tension_max_n: 150.0
   - name: cable_4
     motor: 3
     route:
-      - {frame: upper_arm, position_m: [-0.055, -0.142, 0.042]}   # front, outer side
+      - {frame: upper_arm, position_m: [-0.053, -0.127, 0.041]}   # front, outer side
     tension_min_n: 5.0
     tension_max_n: 150.0
-  # elbow cables: eyelet on the upper-arm cuff (0.176 m below the shoulder), anchor on the forearm
+  # elbow cables: eyelet on the upper-arm cuff (0.181 m below the shoulder), anchor on the forearm
   - name: cable_5
     motor: 4
     route:
-      - {frame: upper_arm, position_m: [-0.059, -0.176, 0.0]}    # eyelet, front (flexor side)
-      - {frame: forearm, position_m: [-0.036, -0.116, 0.0]}      # forearm cuff, front
+      - {frame: upper_arm, position_m: [-0.063, -0.181, 0.0]}    # eyelet, front (flexor side)
+      - {frame: forearm, position_m: [-0.047, -0.110, 0.0]}      # forearm cuff, front
     tension_min_n: 5.0
     tension_max_n: 100.0
   - name: cable_6
     motor: 5
     route:
-      - {frame: upper_arm, position_m: [0.059, -0.176, 0.0]}     # eyelet, back (extensor side)
-      - {frame: forearm, position_m: [0.065, -0.004, 0.0]}       # forearm lever behind the elbow
+      - {frame: upper_arm, position_m: [0.063, -0.181, 0.0]}     # eyelet, back (extensor side)
+      - {frame: forearm, position_m: [0.064, 0.002, 0.0]}        # forearm lever behind the elbow
     tension_min_n: 5.0
     tension_max_n: 100.0

@@ -1,4 +1,4 @@
-"""Errors of exo_description: every one derives from `ModelError` (an `ExoError` and a `ValueError`)."""
+"""Errors of exo_description: all derive from `ModelError` (an `ExoError` and a `ValueError`)."""
 from __future__ import annotations
 
 from exo_msgs_py.errors import ExoError

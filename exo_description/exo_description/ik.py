@@ -1,7 +1,7 @@
 """Inverse kinematics of the end point: analytic for the 4-DoF arms, numerical otherwise.
 
-Frames as in `model`: S the shoulder centre (where the three shoulder axes meet), A the elbow,
-W... the end point (wrist) p_WE, all in the base frame; F the anterior (forward) unit vector and
+Frames as in `model`: S the shoulder centre (where the three shoulder axes meet), A the elbow and
+W the end point (wrist) p_WE, all in the base frame; F the anterior (forward) unit vector and
 U = -gravity/|gravity| the up vector of the robot.
 
 4-DoF arms (shoulder x3 meeting at S, the third along the upper arm, elbow at A): the wrist fixes
@@ -9,12 +9,14 @@ the elbow up to a circle (|A - S| = l1, |A - W| = l2). Paper 002 (Sec. III-B, Fi
 this single infinity by taking the solution "where the plane formed by the shoulder joint, the
 elbow joint and the wrist is perpendicular to the frontal plane": the plane through S and W that
 contains F. Two elbows lie in it, on either side of the line SW; we take the lower one (elbow
-hanging, the natural posture; if both are at the same height, the outer one). When SW is along
-F every plane through it qualifies and we take the vertical one (elbow below SW). Given A, the
-joint angles follow from two Paden-Kahan subproblems (two rotations about known axes mapping a
+hanging, the natural posture; if both are at the same height, the outer one, `robot.lateral`).
+When SW is along F every plane through it qualifies and we take the vertical one (elbow below
+SW). The elbow angle follows from |W - S| alone (Paden-Kahan subproblem 3); given A, the other
+joint angles follow from two Paden-Kahan subproblems 2 (two rotations about known axes mapping a
 vector to another), solved exactly. If that configuration breaks a joint limit, the elbow is
 swung about SW step by step away from the Fig. 4 elbow until a configuration within the limits
-is found. No such configuration: UnreachableError.
+is found; if the steps miss a narrow window, damped least squares (below) finishes the search.
+No such configuration: UnreachableError.
 
 Other robots (industrial6): position-only damped least squares with active joint limits, from
 the caller's seed, the middle of the limits and a few seeded random starts.
@@ -51,6 +53,7 @@ class ArmStructure:
     l2: float                 # |W - A|
     anterior: np.ndarray      # F
     up: np.ndarray            # U
+    lateral: np.ndarray       # outward from the body
 
 
 def arm_structure(robot: 'Robot') -> Optional[ArmStructure]:
@@ -82,16 +85,22 @@ def arm_structure(robot: 'Robot') -> Optional[ArmStructure]:
             result = ArmStructure(shoulder=s, axes=axes, elbow0=ua, wrist0=w - s,
                                   l1=float(np.linalg.norm(ua)),
                                   l2=float(np.linalg.norm(w - a)),
-                                  anterior=np.asarray(robot.anterior, dtype=float), up=up)
+                                  anterior=np.asarray(robot.anterior, dtype=float), up=up,
+                                  lateral=np.asarray(robot.lateral, dtype=float))
     robot._arm_structure = result
     return result
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
+                     a[0] * b[1] - a[1] * b[0]])
 
 
 def _sp1(axis: np.ndarray, u: np.ndarray, v: np.ndarray) -> float:
     """Paden-Kahan subproblem 1: theta with Rot(axis, theta) u = v (axis through the origin)."""
     up = u - axis * (axis @ u)
     vp = v - axis * (axis @ v)
-    return math.atan2(float(axis @ np.cross(up, vp)), float(up @ vp))
+    return math.atan2(float(axis @ _cross(up, vp)), float(up @ vp))
 
 
 def _sp2(w1: np.ndarray, w2: np.ndarray, p: np.ndarray, q: np.ndarray) -> list:
@@ -100,7 +109,7 @@ def _sp2(w1: np.ndarray, w2: np.ndarray, p: np.ndarray, q: np.ndarray) -> list:
     den = c12 * c12 - 1.0
     alpha = (c12 * (w2 @ p) - w1 @ q) / den
     beta = (c12 * (w1 @ q) - w2 @ p) / den
-    cross = np.cross(w1, w2)
+    cross = _cross(w1, w2)
     g2 = (p @ p - alpha ** 2 - beta ** 2 - 2 * alpha * beta * c12) / (cross @ cross)
     if g2 < -1e-10 * max(1.0, p @ p):
         return []
@@ -139,15 +148,14 @@ def fig4_elbow(arm: ArmStructure, w: np.ndarray, swivel: float = 0.0) -> Optiona
         if np.linalg.norm(e) < 1e-6:
             e = np.cross(n, arm.anterior)
     else:
+        e = e / np.linalg.norm(e)
         height = float(e @ arm.up)
         if abs(height) > 1e-9:
             e = -e if height > 0 else e
-        else:
-            lateral = np.cross(arm.up, arm.anterior)  # right of the body for (F, U)
-            if e @ lateral < 0:
-                e = -e
+        elif e @ arm.lateral < 0:
+            e = -e
     e = e / np.linalg.norm(e)
-    f = np.cross(n, e)
+    f = _cross(n, e)
     return h * n + rho * (math.cos(swivel) * e + math.sin(swivel) * f)
 
 
@@ -170,7 +178,21 @@ def _arm_solutions(robot: 'Robot', arm: ArmStructure, w: np.ndarray, a: np.ndarr
     return sols
 
 
-def arm_ik(robot: 'Robot', p: Any, q_seed: Any = None, swivel_step_rad: float = math.radians(2.5)
+def _elbow_angles(arm: ArmStructure, d: float) -> list:
+    """Elbow angles t4 with |a0 + Rot(w4, t4)(w0 - a0)| = d (Paden-Kahan subproblem 3)."""
+    a0, u0, w4 = arm.elbow0, arm.wrist0 - arm.elbow0, arm.axes[3]
+    u_par = w4 * (w4 @ u0)
+    u_perp = u0 - u_par
+    c = 0.5 * (d * d - a0 @ a0 - u0 @ u0) - a0 @ u_par
+    big_a, big_b = float(a0 @ u_perp), float(a0 @ _cross(w4, u_perp))
+    r = math.hypot(big_a, big_b)
+    if r < 1e-12 or abs(c) > r * (1 + 1e-12):
+        return []
+    phi, delta = math.atan2(big_b, big_a), math.acos(max(-1.0, min(1.0, c / r)))
+    return [phi + delta, phi - delta]
+
+
+def arm_ik(robot: 'Robot', p: Any, q_seed: Any = None, swivel_step_rad: float = math.radians(5.0)
            ) -> np.ndarray:
     """Wrist-point IK of a 4-DoF arm (paper 002 Fig. 4 choice, see the module docstring)."""
     arm = arm_structure(robot)
@@ -183,6 +205,11 @@ def arm_ik(robot: 'Robot', p: Any, q_seed: Any = None, swivel_step_rad: float = 
     if d > arm.l1 + arm.l2 or d < abs(arm.l1 - arm.l2):
         raise UnreachableError(f'p={p.tolist()}: |p - shoulder| = {d:.4f} m is outside '
                                f'[{abs(arm.l1 - arm.l2):.4f}, {arm.l1 + arm.l2:.4f}] m')
+    elbow = [t for t in _elbow_angles(arm, d)
+             if _fit_limits(t, robot.lower[3], robot.upper[3], 1e-9) is not None]
+    if not elbow:
+        raise UnreachableError(f'p={p.tolist()}: |p - shoulder| = {d:.4f} m needs an elbow angle '
+                               f'outside [{robot.lower[3]:.4f}, {robot.upper[3]:.4f}] rad')
     n_steps = int(math.ceil(math.pi / swivel_step_rad))
     swivels = [0.0] + [s * k * swivel_step_rad for k in range(1, n_steps + 1) for s in (1, -1)]
     for swivel in swivels:
@@ -194,8 +221,13 @@ def arm_ik(robot: 'Robot', p: Any, q_seed: Any = None, swivel_step_rad: float = 
         if sols:
             ref = seed if seed is not None else 0.5 * (robot.lower + robot.upper)
             return min(sols, key=lambda q: float(np.sum((q - ref) ** 2)))
-    raise UnreachableError(f'p={p.tolist()}: no elbow position on the swivel circle gives joint '
-                           f'angles within the limits of {robot.name}')
+    try:
+        return numerical_ik(robot, p, seed)
+    except UnreachableError as err:
+        raise UnreachableError(f'p={p.tolist()}: no elbow position on the swivel circle (steps of '
+                               f'{math.degrees(swivel_step_rad):.1f} deg) gives joint angles '
+                               f'within the limits of {robot.name}, nor does damped least squares '
+                               f'({err})') from err
 
 
 def _reach(robot: 'Robot') -> tuple[np.ndarray, float]:

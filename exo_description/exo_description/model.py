@@ -9,11 +9,13 @@ A `Robot` is built once (`load_robot` caches by name or path) and reused. Kinema
 (joint placements and Jacobians) are cached for the last configuration, keyed on the bytes of q,
 so end_point + end_point_jacobian + cable_lengths + cable_jacobian at one q cost one pinocchio
 `computeJointJacobians`. Dynamics use their own pinocchio Data, so they never spoil that cache;
-`robot.data` is a third Data, free for the caller.
+`robot.data` is a third Data, free for the caller. Public methods hold a per-robot lock, so one
+`Robot` may be shared by the callbacks of a multi-threaded executor.
 """
 from __future__ import annotations
 
-import math
+import functools
+import threading
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Optional, Sequence
@@ -52,13 +54,16 @@ class _Spec:
     gravity: tuple[float, float, float]
     geometry: Optional[str]
     anterior: tuple[float, float, float]
+    lateral: Optional[tuple[float, float, float]]
 
 
 _ROBOTS = {
     'cable4': _Spec('cable4.urdf', (0.0, -STANDARD_GRAVITY, 0.0), 'cable4_geometry.yaml',
-                    (-1.0, 0.0, 0.0)),
-    'industrial6': _Spec('industrial6.urdf', (0.0, 0.0, -STANDARD_GRAVITY), None, (1.0, 0.0, 0.0)),
-    'rehab4': _Spec('rehab4.urdf', (0.0, -STANDARD_GRAVITY, 0.0), None, (1.0, 0.0, 0.0)),
+                    (-1.0, 0.0, 0.0), (0.0, 0.0, 1.0)),
+    'industrial6': _Spec('industrial6.urdf', (0.0, 0.0, -STANDARD_GRAVITY), None,
+                         (1.0, 0.0, 0.0), None),
+    'rehab4': _Spec('rehab4.urdf', (0.0, -STANDARD_GRAVITY, 0.0), None,
+                    (1.0, 0.0, 0.0), (0.0, 0.0, 1.0)),
 }
 
 _CACHE: dict = {}
@@ -77,7 +82,9 @@ def load_robot(name_or_path: str | Path, cable_geometry: str | Path | CableGeome
     cable_geometry: a YAML path or a `CableGeometry` (default: the built-in robot's own file;
     none for a URDF path). gravity (3,) [m/s^2] in the base frame (default: the built-in robot's,
     (0, 0, -9.81) for a URDF path). anterior (3,): the forward direction of the wearer in the base
-    frame, used by the 4-DoF arm IK (default: the built-in robot's, (1, 0, 0) for a URDF path).
+    frame, used by the 4-DoF arm IK (default: the built-in robot's, (1, 0, 0) for a URDF path);
+    `robot.lateral` (outward from the body) is the built-in robot's, or up x anterior (the
+    wearer's left) for a URDF path.
     Robots are cached, so repeated calls return the same object.
     """
     key_name = str(name_or_path)
@@ -91,6 +98,7 @@ def load_robot(name_or_path: str | Path, cable_geometry: str | Path | CableGeome
             gravity = spec.gravity
         if anterior is None:
             anterior = spec.anterior
+        lateral = spec.lateral
     else:
         urdf_path = Path(name_or_path)
         if urdf_path.suffix.lower() not in ('.urdf', '.xml') or not urdf_path.is_file():
@@ -102,6 +110,7 @@ def load_robot(name_or_path: str | Path, cable_geometry: str | Path | CableGeome
             gravity = (0.0, 0.0, -STANDARD_GRAVITY)
         if anterior is None:
             anterior = (1.0, 0.0, 0.0)
+        lateral = None
     g = np.asarray(gravity, dtype=float)
     if g.shape != (3,) or not np.all(np.isfinite(g)):
         raise ModelError(f'gravity: expected 3 finite numbers, got {gravity!r}')
@@ -120,13 +129,27 @@ def load_robot(name_or_path: str | Path, cable_geometry: str | Path | CableGeome
         if isinstance(cable_geometry, (str, Path)):
             cable_geometry = load_cable_geometry(cable_geometry)
         robot = Robot(urdf_path, gravity=g, cable_geometry=cable_geometry, name=name,
-                      anterior=fwd)
+                      anterior=fwd, lateral=lateral)
         _CACHE[key] = robot
     return robot
 
 
-def _skew(v: np.ndarray) -> np.ndarray:
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+def _locked(method):
+    @functools.wraps(method)
+    def wrapper(self, *args, **kwargs):
+        with self._lock:
+            return method(self, *args, **kwargs)
+    return wrapper
+
+
+_LEVI_CIVITA = np.zeros((3, 3, 3))
+_LEVI_CIVITA[0, 1, 2] = _LEVI_CIVITA[1, 2, 0] = _LEVI_CIVITA[2, 0, 1] = 1.0
+_LEVI_CIVITA[0, 2, 1] = _LEVI_CIVITA[2, 1, 0] = _LEVI_CIVITA[1, 0, 2] = -1.0
+
+
+def _cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise a x b for (k, 3) arrays (np.cross is slow on small arrays)."""
+    return np.einsum('ijk,sj,sk->si', _LEVI_CIVITA, a, b)
 
 
 class Robot:
@@ -136,6 +159,7 @@ class Robot:
                  cable_geometry: CableGeometry | None = None, name: str | None = None,
                  end_frame: str = 'end_point', elbow_frame: str = 'elbow',
                  anterior: Sequence[float] = (1.0, 0.0, 0.0),
+                 lateral: Sequence[float] | None = None,
                  _model: Optional[pin.Model] = None) -> None:
         self.urdf_path = Path(urdf_path)
         try:
@@ -157,6 +181,10 @@ class Robot:
         self.gravity = np.array(self.model.gravity.linear)
         fwd = np.asarray(anterior, dtype=float)
         self.anterior = fwd / np.linalg.norm(fwd)
+        g_norm = float(np.linalg.norm(self.gravity))
+        up = -self.gravity / g_norm if g_norm > 0 else np.array([0.0, 0.0, 1.0])
+        side = np.cross(up, self.anterior) if lateral is None else np.asarray(lateral, float)
+        self.lateral = side / np.linalg.norm(side)
         self.joint_names = tuple(self.model.names[i] for i in range(1, self.model.njoints))
         self.lower = np.array(self.model.lowerPositionLimit)
         self.upper = np.array(self.model.upperPositionLimit)
@@ -175,6 +203,10 @@ class Robot:
         self.end_frame_id = int(self.model.getFrameId(end_frame))
         self.elbow_frame_id: Optional[int] = (int(self.model.getFrameId(elbow_frame))
                                               if self.model.existFrame(elbow_frame) else None)
+        for arr in (self.gravity, self.anterior, self.lateral, self.lower, self.upper,
+                    self.velocity_limit, self.effort_limit):
+            arr.setflags(write=False)
+        self._lock = threading.RLock()
         self.data = self.model.createData()
         self._kin = self.model.createData()
         self._dyn = self.model.createData()
@@ -229,6 +261,7 @@ class Robot:
             raise ModelError(f'{self.name}: unknown frame {frame!r}')
         return int(self.model.getFrameId(frame))
 
+    @_locked
     def frame_position(self, q: Any, frame: str | int) -> np.ndarray:
         """Position (3,) [m] in the base frame of the origin of `frame` at q."""
         q = self.check_q(q)
@@ -236,13 +269,15 @@ class Robot:
         self._kinematics(q)
         return np.array(self._frame(fid).translation)
 
+    @_locked
     def frame_jacobian(self, q: Any, frame: str | int) -> np.ndarray:
-        """Jacobian (6, n) of `frame`: linear velocity of its origin, then angular velocity, in W."""
+        """Jacobian (6, n) of `frame`: linear velocity of its origin, then angular, in W."""
         q = self.check_q(q)
         fid = frame if isinstance(frame, int) else self.frame_id(frame)
         self._kinematics(q)
         return pin.getFrameJacobian(self.model, self._kin, fid, pin.LOCAL_WORLD_ALIGNED)
 
+    @_locked
     def link_positions(self, q: Any) -> dict[str, np.ndarray]:
         """Origins (3,) [m] of every URDF link frame at q, by link name."""
         q = self.check_q(q)
@@ -253,12 +288,14 @@ class Robot:
                 out[frame.name] = np.array(self._frame(fid).translation)
         return out
 
+    @_locked
     def end_point(self, q: Any) -> np.ndarray:
         """p_WE (3,) [m]: the end point (tool point or wrist) in the base frame."""
         q = self.check_q(q)
         self._kinematics(q)
         return np.array(self._frame(self.end_frame_id).translation)
 
+    @_locked
     def end_point_jacobian(self, q: Any) -> np.ndarray:
         """J_WE (3, n): d p_WE / dq."""
         q = self.check_q(q)
@@ -266,6 +303,7 @@ class Robot:
         return pin.getFrameJacobian(self.model, self._kin, self.end_frame_id,
                                     pin.LOCAL_WORLD_ALIGNED)[:3]
 
+    @_locked
     def elbow_point(self, q: Any) -> np.ndarray:
         """p_WA (3,) [m]: the elbow (paper 001 Eq. 11 for rehab4). 4-DoF arms only."""
         if self.elbow_frame_id is None:
@@ -285,28 +323,33 @@ class Robot:
         return solve_ik(self, p, q_seed)
 
     # ------------------------------------------------------------------ dynamics
+    @_locked
     def potential_energy(self, q: Any) -> float:
-        """U(q) [J] of gravity, zero at the base origin height (paper 000 Sec. 2.1 for industrial6)."""
+        """U(q) [J] of gravity, zero at the base origin (paper 000 Sec. 2.1 U for industrial6)."""
         q = self.check_q(q)
         return float(pin.computePotentialEnergy(self.model, self._dyn, q))
 
+    @_locked
     def gravity_torque(self, q: Any) -> np.ndarray:
         """g(q) = dU/dq (n,) [N m]: the joint torque that holds the arm still."""
         q = self.check_q(q)
         return np.array(pin.computeGeneralizedGravity(self.model, self._dyn, q))
 
+    @_locked
     def mass_matrix(self, q: Any) -> np.ndarray:
         """M(q) (n, n) [kg m^2], symmetric positive definite."""
         q = self.check_q(q)
         m = pin.crba(self.model, self._dyn, q)
         return np.triu(m) + np.triu(m, 1).T
 
+    @_locked
     def nonlinear_effects(self, q: Any, v: Any) -> np.ndarray:
         """C(q, v) v + g(q) (n,) [N m]."""
         q = self.check_q(q)
         v = self.check_q(v, 'v')
         return np.array(pin.nonLinearEffects(self.model, self._dyn, q, v))
 
+    @_locked
     def inverse_dynamics(self, q: Any, v: Any, a: Any) -> np.ndarray:
         """tau = M(q) a + C(q, v) v + g(q) (n,) [N m] (RNEA)."""
         q = self.check_q(q)
@@ -314,6 +357,7 @@ class Robot:
         a = self.check_q(a, 'a')
         return np.array(pin.rnea(self.model, self._dyn, q, v, a))
 
+    @_locked
     def forward_dynamics(self, q: Any, v: Any, tau: Any) -> np.ndarray:
         """Joint accelerations (n,) [rad/s^2] under torque tau (ABA)."""
         q = self.check_q(q)
@@ -327,81 +371,123 @@ class Robot:
         return self.cable_geometry is not None
 
     def _setup_cables(self) -> None:
+        """Flatten the geometry into arrays: points (frame slot, local position), segments."""
         geom = self.cable_geometry
+        self._cable_key: Optional[bytes] = None
         if geom is None:
             self.cable_names: tuple[str, ...] = ()
             self.tension_min = np.zeros(0)
             self.tension_max = np.zeros(0)
-            self._cable_points: list = []
+            self.tension_min.setflags(write=False)
+            self.tension_max.setflags(write=False)
             self._cable_frames: list = []
             return
-        cuff_fid = self.frame_id(geom.cuff.frame)
-        frames = {cuff_fid}
-        cable_points = []
-        for cable in geom.cables:
-            pts = [(cuff_fid, geom.motor_position(cable.motor))]
+        frame_ids: list = []
+
+        def slot(frame: str, where: str) -> int:
+            if not self.model.existFrame(frame):
+                raise ModelError(f'cable geometry {geom.source}: {where}: {self.name} has no '
+                                 f'frame {frame!r}')
+            fid = int(self.model.getFrameId(frame))
+            if fid not in frame_ids:
+                frame_ids.append(fid)
+            return frame_ids.index(fid)
+
+        cuff_slot = slot(geom.cuff.frame, 'shoulder_cuff.frame')
+        point_slot, point_local, seg_a, seg_b, seg_cable, cable_first = [], [], [], [], [], []
+        for j, cable in enumerate(geom.cables):
+            cable_first.append(len(point_slot))
+            point_slot.append(cuff_slot)
+            point_local.append(geom.motor_position(cable.motor))
             for k, point in enumerate(cable.route):
-                if not self.model.existFrame(point.frame):
-                    raise ModelError(f'cable geometry {geom.source}: {cable.name}.route[{k}]: '
-                                     f'{self.name} has no frame {point.frame!r}')
-                fid = int(self.model.getFrameId(point.frame))
-                frames.add(fid)
-                pts.append((fid, np.asarray(point.position_m, dtype=float)))
-            cable_points.append(pts)
+                point_slot.append(slot(point.frame, f'{cable.name}.route[{k}]'))
+                point_local.append(np.asarray(point.position_m, dtype=float))
+                seg_a.append(len(point_slot) - 2)
+                seg_b.append(len(point_slot) - 1)
+                seg_cable.append(j)
+        cable_first.append(len(point_slot))
         self.cable_names = geom.cable_names
         self.tension_min = geom.tension_min_n
         self.tension_max = geom.tension_max_n
-        self._cable_points = cable_points
-        self._cable_frames = sorted(frames)
+        self.tension_min.setflags(write=False)
+        self.tension_max.setflags(write=False)
+        self._cable_frames = frame_ids
+        self._point_slot = np.array(point_slot)
+        self._point_local = np.array(point_local)
+        self._cable_first = cable_first
+        self._seg_a, self._seg_b = np.array(seg_a), np.array(seg_b)
+        # (m, segments) 0/1 matrix summing segments into cables
+        n_seg, n_frames, n_cables = len(seg_a), len(frame_ids), len(geom.cables)
+        self._seg_sum = np.zeros((n_cables, n_seg))
+        self._seg_sum[seg_cable, np.arange(n_seg)] = 1.0
+        # points grouped by frame: local positions (k, 3) and where they go in the flat list
+        slots = np.array(point_slot)
+        self._frame_points = [(np.flatnonzero(slots == i), self._point_local[slots == i])
+                              for i in range(n_frames)]
+        # 0/1 maps from a segment's end to the (cable, frame) it pulls on, for the Jacobian
+        self._end_b = np.zeros((n_cables * n_frames, n_seg))
+        self._end_a = np.zeros((n_cables * n_frames, n_seg))
+        for k in range(n_seg):
+            self._end_b[seg_cable[k] * n_frames + point_slot[seg_b[k]], k] = 1.0
+            self._end_a[seg_cable[k] * n_frames + point_slot[seg_a[k]], k] = 1.0
 
     def _require_cables(self) -> None:
         if self.cable_geometry is None:
             raise ModelError(f'{self.name} is not cable-driven (no cable geometry)')
 
+    def _cable_world_points(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """All cable points p (P, 3) in W and the origins (F, 3) of the frames they are fixed in."""
+        self._kinematics(q)
+        points = np.empty((len(self._point_slot), 3))
+        origins = np.empty((len(self._cable_frames), 3))
+        for i, fid in enumerate(self._cable_frames):
+            placement = self._frame(fid)
+            index, local = self._frame_points[i]
+            origins[i] = placement.translation
+            points[index] = local @ placement.rotation.T + origins[i]
+        return points, origins
+
+    @_locked
     def cable_points(self, q: Any) -> list[np.ndarray]:
         """Per cable, the points (k, 3) [m] in W: motor exit, eyelets..., anchor."""
         self._require_cables()
-        q = self.check_q(q)
-        self._kinematics(q)
-        out = []
-        for pts in self._cable_points:
-            out.append(np.array([self._frame(fid).act(r) for fid, r in pts]))
-        return out
+        points, _ = self._cable_world_points(self.check_q(q))
+        f = self._cable_first
+        return [points[f[j]:f[j + 1]].copy() for j in range(len(f) - 1)]
 
+    @_locked
     def cable_lengths(self, q: Any) -> np.ndarray:
         """Cable lengths (m,) [m]: sum of the straight segments motor -> eyelets -> anchor."""
-        return np.array([float(np.sum(np.linalg.norm(np.diff(p, axis=0), axis=1)))
-                         for p in self.cable_points(q)])
+        self._require_cables()
+        points, _ = self._cable_world_points(self.check_q(q))
+        seg = points[self._seg_b] - points[self._seg_a]
+        return self._seg_sum @ np.sqrt(np.einsum('si,si->s', seg, seg))
 
+    @_locked
     def cable_jacobian(self, q: Any) -> np.ndarray:
         """(n, m): joint torque = cable_jacobian(q) @ tensions; equals -(d lengths / dq)^T.
 
         d L / dq = sum over segments of u_k^T (J_{k+1} - J_k), u_k the unit vector from point k
-        to point k+1 and J_k the (3, n) Jacobian of point k (its frame's Jacobian shifted to it).
+        to point k+1 and J_k the (3, n) Jacobian of point k: its frame's linear Jacobian plus
+        omega x (p_k - frame origin) for every joint column.
         """
         self._require_cables()
         q = self.check_q(q)
-        data = self._kinematics(q)
-        frame_j = {}
-        for fid in self._cable_frames:
-            frame_j[fid] = pin.getFrameJacobian(self.model, data, fid, pin.LOCAL_WORLD_ALIGNED)
-        out = np.zeros((self.nq, len(self._cable_points)))
-        for j, pts in enumerate(self._cable_points):
-            prev_p = prev_j = None
-            dl = np.zeros(self.nq)
-            for fid, r in pts:
-                oMf = self._frame(fid)
-                p = oMf.act(r)
-                jf = frame_j[fid]
-                jp = jf[:3] - _skew(p - oMf.translation) @ jf[3:]
-                if prev_p is not None:
-                    seg = p - prev_p
-                    length = math.sqrt(float(seg @ seg))
-                    if length > 1e-12:
-                        dl += (seg / length) @ (jp - prev_j)
-                prev_p, prev_j = p, jp
-            out[:, j] = -dl
-        return out
+        points, origins = self._cable_world_points(q)
+        # u^T (J_lin + omega x r) = [u, r x u]^T J6 with r = p - frame origin: a 6-vector per end
+        jac6 = np.concatenate([pin.getFrameJacobian(self.model, self._kin, fid,
+                                                    pin.LOCAL_WORLD_ALIGNED)
+                               for fid in self._cable_frames])           # (F * 6, n)
+        pa, pb = points[self._seg_a], points[self._seg_b]
+        seg = pb - pa
+        length = np.sqrt(np.einsum('si,si->s', seg, seg))
+        unit = seg / np.where(length > 1e-12, length, np.inf)[:, None]
+        ra = pa - origins[self._point_slot[self._seg_a]]
+        rb = pb - origins[self._point_slot[self._seg_b]]
+        wb = np.hstack([unit, _cross_rows(rb, unit)])                         # (S, 6)
+        wa = np.hstack([unit, _cross_rows(ra, unit)])
+        per_frame = (self._end_b @ wb - self._end_a @ wa).reshape(len(self.cable_names), -1)
+        return -(per_frame @ jac6).T
 
     def with_motor_angles(self, angles_rad: Sequence[float]) -> 'Robot':
         """The same arm with the shoulder-cuff motors at new angles [rad] (paper 002 Sec. III-B)."""
@@ -409,7 +495,7 @@ class Robot:
         geom = self.cable_geometry.with_motor_angles(angles_rad)
         return Robot(self.urdf_path, gravity=self.gravity, cable_geometry=geom, name=self.name,
                      end_frame=self.model.frames[self.end_frame_id].name,
-                     anterior=self.anterior, _model=self.model)
+                     anterior=self.anterior, lateral=self.lateral, _model=self.model)
 
     def __repr__(self) -> str:
         return f'Robot({self.name!r}, nq={self.nq}, joints={self.joint_names})'

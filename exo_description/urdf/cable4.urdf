@@ -25,8 +25,11 @@
   shoulder, radius of gyration 0.322 l1; forearm and hand 1.65 kg (0.022 M), centre of mass
   0.682 l2 = 0.177 m from the elbow, radius of gyration 0.468 l2. Each cuff adds 0.2 kg (upper
   arm) and 0.15 kg (forearm) at the segment's centre of mass: 2.3 kg and 1.8 kg. Axial inertias
-  from a radius of gyration of 0.04 m and 0.03 m. The two shoulder gimbal links carry 0.01 kg at
-  the shoulder centre, which never moves.
+  from a radius of gyration of 0.04 m and 0.03 m. The human shoulder is a ball joint and the
+  three angles only parametrise it, so the two intermediate shoulder links have no physical mass;
+  they carry 0.01 kg and 0.001 kg m^2 at the shoulder centre (which never moves: no gravity
+  torque) so that the mass matrix stays positive definite, and usefully conditioned, at the
+  parametrisation's gimbal lock (upper arm along the flexion axis, 90 deg abduction).
   Velocity 3 rad/s; effort 30 N m (shoulder), 15 N m (elbow): more than twice the largest gravity
   torque (12 N m at the shoulder, 3.1 N m at the elbow). The cables' tension limits
   (cable4_geometry.yaml) bound what is reachable in practice.
@@ -45,7 +48,7 @@
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <mass value="0.01"/>
-      <inertia ixx="1.6e-06" ixy="0" ixz="0" iyy="1.6e-06" iyz="0" izz="1.6e-06"/>
+      <inertia ixx="0.001" ixy="0" ixz="0" iyy="0.001" iyz="0" izz="0.001"/>
     </inertial>
   </link>
 
@@ -60,7 +63,7 @@
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <mass value="0.01"/>
-      <inertia ixx="1.6e-06" ixy="0" ixz="0" iyy="1.6e-06" iyz="0" izz="1.6e-06"/>
+      <inertia ixx="0.001" ixy="0" ixz="0" iyy="0.001" iyz="0" izz="0.001"/>
     </inertial>
   </link>
 

@@ -39,8 +39,10 @@
   joint_5 axis, and m3 = link_6 (1.0 kg). The gimbal link_1 (0.2 kg) sits at the base origin,
   which stays at height 0. Hence the model's potential energy equals the paper's U exactly.
   Inertias: links 3, 5, 6 as solid cylinders (radius 0.04, 0.035, 0.03 m) about their centre of
-  mass; the gimbal links as small spheres (radius 0.03 m), positive so the mass matrix is
-  positive definite.
+  mass; the gimbal links (motor housings) 0.001 kg m^2 about every axis (radius of gyration
+  0.07 m), which keeps the mass matrix positive definite and usefully conditioned at the wrist's
+  and shoulder's aligned-axis configurations (smallest eigenvalue >= 7e-4 kg m^2 over 2000
+  random configurations, instead of 7e-5 with point-like gimbals).
 
   Limits (not given by the paper; chosen): +-170 deg on every joint, 2.5 rad/s; effort 40 N m
   (joints 1-3), 20 N m (joints 4-5), 5 N m (joint 6), at least twice the largest gravity torque
@@ -66,7 +68,7 @@
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <mass value="0.2"/>
-      <inertia ixx="7.2e-05" ixy="0" ixz="0" iyy="7.2e-05" iyz="0" izz="7.2e-05"/>
+      <inertia ixx="0.001" ixy="0" ixz="0" iyy="0.001" iyz="0" izz="0.001"/>
     </inertial>
   </link>
 
@@ -87,7 +89,7 @@
     <inertial>
       <origin xyz="0 0 0.10" rpy="0 0 0"/>
       <mass value="0.2"/>
-      <inertia ixx="7.2e-05" ixy="0" ixz="0" iyy="7.2e-05" iyz="0" izz="7.2e-05"/>
+      <inertia ixx="0.001" ixy="0" ixz="0" iyy="0.001" iyz="0" izz="0.001"/>
     </inertial>
   </link>
 
@@ -131,7 +133,7 @@
     <inertial>
       <origin xyz="0 0 0.08" rpy="0 0 0"/>
       <mass value="0.2"/>
-      <inertia ixx="7.2e-05" ixy="0" ixz="0" iyy="7.2e-05" iyz="0" izz="7.2e-05"/>
+      <inertia ixx="0.001" ixy="0" ixz="0" iyy="0.001" iyz="0" izz="0.001"/>
     </inertial>
   </link>
 

@@ -16,10 +16,14 @@
   i.e. B = Rx(q1) Rz(q2) R(-y, q3) [A0 + Rz(q4) (B0 - A0)], A0 = (0, -l1, 0), B0 = (0, -l1-l2, 0).
 
   Masses (Assumption 1): m1 = 4 kg concentrated at the elbow joint-4, m2 = 3 kg at the wrist
-  joint-5. The point masses get the small inertia of a sphere of radius 0.02 m (2/5 m r^2) so the
-  mass matrix stays positive definite (e.g. at q4 = 0 both masses lie on the q3 axis); the two
-  shoulder gimbal links carry 0.01 kg at the origin O (which never moves, so U stays
-  m1 g y_A + m2 g y_B).
+  joint-5. The point masses get the small inertia of a sphere of radius 0.05 m (2/5 m r^2, about
+  an arm segment's inertia about its own axis), so the mass matrix stays positive definite and
+  reasonably conditioned where the point-mass model is singular (at q4 = 0 both masses lie on the
+  q3 axis; near q2 = 90 deg the q1 and q3 axes align); gravity and potential energy depend only on
+  the centres of mass and are exactly those of Assumption 1. The rotating brackets of joints 1
+  and 2 (not part of the arm masses of Assumption 1) are 0.5 kg each with a radius of gyration of
+  0.1 m, centred on the origin O; O never moves, so they add inertia but no gravity torque, and U
+  stays m1 g y_A + m2 g y_B.
 
   Joint ranges (Table 2), signs from Eqs. 11-12 and Sec. 4.1 (q1 = -30 deg and -60 deg abduct
   the arm, i.e. move A to +z):
@@ -44,8 +48,8 @@
   <link name="shoulder_link_1">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="0.01"/>
-      <inertia ixx="1.6e-06" ixy="0" ixz="0" iyy="1.6e-06" iyz="0" izz="1.6e-06"/>
+      <mass value="0.5"/>
+      <inertia ixx="0.005" ixy="0" ixz="0" iyy="0.005" iyz="0" izz="0.005"/>
     </inertial>
   </link>
 
@@ -59,8 +63,8 @@
   <link name="shoulder_link_2">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="0.01"/>
-      <inertia ixx="1.6e-06" ixy="0" ixz="0" iyy="1.6e-06" iyz="0" izz="1.6e-06"/>
+      <mass value="0.5"/>
+      <inertia ixx="0.005" ixy="0" ixz="0" iyy="0.005" iyz="0" izz="0.005"/>
     </inertial>
   </link>
 
@@ -76,7 +80,7 @@
       <!-- m1 = 4 kg at the elbow A -->
       <origin xyz="0 -0.30 0" rpy="0 0 0"/>
       <mass value="4.0"/>
-      <inertia ixx="0.00064" ixy="0" ixz="0" iyy="0.00064" iyz="0" izz="0.00064"/>
+      <inertia ixx="0.004" ixy="0" ixz="0" iyy="0.004" iyz="0" izz="0.004"/>
     </inertial>
   </link>
 
@@ -99,7 +103,7 @@
       <!-- m2 = 3 kg at the wrist B -->
       <origin xyz="0 -0.35 0" rpy="0 0 0"/>
       <mass value="3.0"/>
-      <inertia ixx="0.00048" ixy="0" ixz="0" iyy="0.00048" iyz="0" izz="0.00048"/>
+      <inertia ixx="0.003" ixy="0" ixz="0" iyy="0.003" iyz="0" izz="0.003"/>
     </inertial>
   </link>
 

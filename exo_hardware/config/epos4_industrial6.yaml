@@ -19,6 +19,12 @@
 #                         backstop behind the bridge's own command limits
 #   max_motor_speed_rpm   0x6080 / 0x607F
 #   following_error_window  0x6065 [rad or m at the output]
+#   profile_velocity, profile_acceleration
+#                         PPM 0x6081 / 0x6083 (= 0x6084) at the output: the drive's own profile
+#                         between streamed set-points. With change-set-immediately at 20 Hz
+#                         (paper 000) it must catch up with a 50 ms step in well under 50 ms:
+#                         20 rad/s^2 is 30600 rpm/s at a 160:1 motor (19100 at 100:1), 1.5 rad/s
+#                         is far above the circle's joint speeds (< 0.5 rad/s)
 # Gear efficiency is not modelled: effort is the ideal reflected torque.
 #
 # Joints 1-3: 3.0 A * 0.05 N m/A * 160 (harmonic drive) = 24 N m continuous, 72 N m at the
@@ -41,7 +47,7 @@ drives:
     max_motor_speed_rpm: 6000
     following_error_window: 0.05
     profile_velocity: 1.5
-    profile_acceleration: 6.0
+    profile_acceleration: 20.0
     quick_stop_deceleration: 20.0
   - name: joint_2
     node_id: 2
@@ -58,7 +64,7 @@ drives:
     max_motor_speed_rpm: 6000
     following_error_window: 0.05
     profile_velocity: 1.5
-    profile_acceleration: 6.0
+    profile_acceleration: 20.0
     quick_stop_deceleration: 20.0
   - name: joint_3
     node_id: 3
@@ -75,7 +81,7 @@ drives:
     max_motor_speed_rpm: 6000
     following_error_window: 0.05
     profile_velocity: 1.5
-    profile_acceleration: 6.0
+    profile_acceleration: 20.0
     quick_stop_deceleration: 20.0
   - name: joint_4
     node_id: 4
@@ -92,7 +98,7 @@ drives:
     max_motor_speed_rpm: 6000
     following_error_window: 0.05
     profile_velocity: 1.5
-    profile_acceleration: 6.0
+    profile_acceleration: 20.0
     quick_stop_deceleration: 20.0
   - name: joint_5
     node_id: 5
@@ -109,7 +115,7 @@ drives:
     max_motor_speed_rpm: 6000
     following_error_window: 0.05
     profile_velocity: 1.5
-    profile_acceleration: 6.0
+    profile_acceleration: 20.0
     quick_stop_deceleration: 20.0
   - name: joint_6
     node_id: 6
@@ -126,5 +132,5 @@ drives:
     max_motor_speed_rpm: 6000
     following_error_window: 0.05
     profile_velocity: 1.5
-    profile_acceleration: 6.0
+    profile_acceleration: 20.0
     quick_stop_deceleration: 20.0

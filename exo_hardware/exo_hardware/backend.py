@@ -15,7 +15,7 @@ from __future__ import annotations
 import abc
 import enum
 from dataclasses import dataclass
-from typing import Optional
+from typing import List, Optional
 
 import numpy as np
 from exo_msgs_py.conversions import Status
@@ -57,7 +57,7 @@ class ActuatorSample:
 
 @dataclass(frozen=True)
 class ActuatorCommand:
-    """A validated command, in the order of `names`; the fields that are not None say the interface.
+    """A validated command in the order of `names`; the fields not None say the interface.
 
     position given: position servo (velocity, effort as feed-forward when also given);
     velocity only: velocity servo (effort as feed-forward); effort only: torque (tension) mode.
@@ -91,7 +91,10 @@ class Backend(abc.ABC):
 
     @abc.abstractmethod
     def open(self) -> None:
-        """Boot and configure every actuator; ends DISABLED. Raises HardwareError naming drive/object."""
+        """Boot and configure every actuator; ends DISABLED.
+
+        Raises HardwareError naming the drive and the object that failed.
+        """
 
     @abc.abstractmethod
     def enable(self) -> None:
@@ -122,7 +125,7 @@ class Backend(abc.ABC):
         """Latest measured state of every actuator."""
 
     @abc.abstractmethod
-    def poll(self, now_s: float) -> list:
+    def poll(self, now_s: float) -> List[Status]:
         """Supervision step, called every bridge cycle with a monotonic time [s].
 
         Advances whatever needs time (SYNC, heartbeat deadlines, the sim's integration) and

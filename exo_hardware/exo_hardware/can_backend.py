@@ -9,7 +9,8 @@ What it does, as ../shared/reference/epos4-cia402.md advises for real EPOS4s:
   0x60C2 interpolation period for the cyclic modes; PDO mapping with every unused RPDO and TPDO
   invalidated; heartbeat producer 0x1017 on each drive and 0x1016 consumer of the master),
   NMT start, then a cycle thread that produces SYNC at `cycle_hz`, the master heartbeat, and
-  one synchronous RPDO per drive per cycle (controlword + set-point);
+  one synchronous RPDO per drive per cycle (controlword + set-point; CSP adds RPDO2 with the
+  velocity offset 0x60B1, the feed-forward of a position command);
 - feedback: one or two synchronous TPDOs per drive (statusword, position, torque; velocity,
   error code, mode display);
 - the CiA 402 state machine per drive (`cia402.Cia402Stepper`, one controlword per cycle,
@@ -59,9 +60,12 @@ _RPDO_LAYOUT = {
     OperationMode.CSV: ((0x6040, 0x60FF, 0x60B2), '<Hih'),
     OperationMode.CST: ((0x6040, 0x6071), '<Hh'),
 }
+#: RPDO2 per mode, where one RPDO cannot hold every set-point: CSP's velocity offset 0x60B1
+#: (the velocity feed-forward of a position command; 6040 + 607A + 60B2 fill RPDO1's 64 bits).
+_RPDO2_LAYOUT = {OperationMode.CSP: ((0x60B1,), '<i')}
 _TPDO_LAYOUTS = (((0x6041, 0x6064, 0x6077), '<Hih'), ((0x606C, 0x603F, 0x6061), '<iHb'))
 _BITS = {0x6040: 16, 0x6041: 16, 0x6060: 8, 0x6061: 8, 0x6064: 32, 0x606C: 32, 0x6071: 16,
-         0x6077: 16, 0x607A: 32, 0x60FF: 32, 0x60B2: 16, 0x603F: 16}
+         0x6077: 16, 0x607A: 32, 0x60FF: 32, 0x60B1: 32, 0x60B2: 16, 0x603F: 16}
 _PRIMARY = {OperationMode.PPM: 'position', OperationMode.CSP: 'position',
             OperationMode.CSV: 'velocity', OperationMode.CST: 'effort'}
 
@@ -89,8 +93,13 @@ class _Axis:
         self.rpdo_objects = objects
         self.rpdo = struct.Struct(fmt)
         self.rpdo_cob = 0x200 + drive.node_id
+        objects2, fmt2 = _RPDO2_LAYOUT.get(drive.mode, ((), None))
+        self.rpdo2_objects = objects2
+        self.rpdo2 = struct.Struct(fmt2) if fmt2 else None
+        self.rpdo2_cob = 0x300 + drive.node_id
         self.set_point = 0          # 607A / 60FF / 6071 in drive units
         self.torque_offset = 0      # 60B2
+        self.velocity_offset = 0    # 60B1 (CSP)
         self.ppm_pending: Optional[int] = None
         self.ppm_new_bit = False
         self.statusword = 0
@@ -126,13 +135,20 @@ class CanBackend(Backend):
     periods); `emulate` start in-process emulated drives on the channel; `tpdo_count` 1
     (statusword, position, torque; velocity differentiated) or 2 (adds velocity, error code,
     mode display); `emulator_options` keyword arguments for `EmulatedBus`.
+
+    Threads: one cycle thread (supervision, CiA 402 steps, RPDOs, SYNC, master heartbeat) and
+    canopen's receive thread; `write`/`read`/`poll` only touch shared state under a lock. The
+    cycle thread's timing is in `stats` (lateness recorded while `stats.record` is True). On
+    CPython the GIL hand-over interval (5 ms by default) dominates its wake-up latency: a
+    process running it at 500 Hz may want `sys.setswitchinterval(0.001)` (the hardware_bridge
+    node sets it in mode can).
     """
 
     def __init__(self, drives: Sequence[Epos4Drive], interface: str = 'virtual',
                  channel: str = 'exo_can', bitrate: int = 1_000_000, cycle_hz: float = 100.0,
                  heartbeat_ms: int = 100, emulate: bool = False, *, master_node_id: int = 0x7F,
                  tpdo_count: int = 2, state_timeout_s: float = 2.0, boot_timeout_s: float = 2.0,
-                 heartbeat_timeout_factor: float = 2.0, verify_config: bool = True,
+                 heartbeat_timeout_factor: float = 2.5, verify_config: bool = True,
                  summary_period_s: float = 1.0,
                  emulator_options: Optional[Mapping[str, Any]] = None) -> None:
         drives = list(drives)
@@ -153,8 +169,7 @@ class CanBackend(Backend):
             raise ConfigError(f'{master_node_id=} must be 1..127 and not a drive node-ID')
         self.drives = drives
         self.names = tuple(d.name for d in drives)
-        self.interfaces = frozenset(_PRIMARY[d.mode] for d in drives) | frozenset(
-            {'effort'} if all(d.mode != OperationMode.PPM for d in drives) else set())
+        self.interfaces = frozenset(_PRIMARY[d.mode] for d in drives)
         self.interface, self.channel, self.bitrate = interface, channel, bitrate
         self.cycle_hz = float(cycle_hz)
         self.period_s = 1.0 / cycle_hz
@@ -184,6 +199,9 @@ class CanBackend(Backend):
         self._closed = False
         self._next_summary_s = 0.0
         self._hb_next_s = 0.0
+        self._next_cycle_error_s = 0.0
+        self._last_cycle_s: Optional[float] = None
+        self._grace_until_s = 0.0
 
     # -- life cycle ----------------------------------------------------------------------
     def open(self) -> None:
@@ -201,6 +219,7 @@ class CanBackend(Backend):
                                             **self._emulator_options).start()
             self.network = canopen.Network()
             self.network.NOTIFIER_SHUTDOWN_TIMEOUT = 1.0
+            self.network.NOTIFIER_CYCLE = 0.05   # recv timeout: bounds the join at disconnect
             kwargs: Dict[str, Any] = dict(interface=self.interface, channel=self.channel)
             if self.interface != 'socketcan':
                 kwargs['bitrate'] = self.bitrate
@@ -224,13 +243,15 @@ class CanBackend(Backend):
             with self._lock:
                 for axis in self.axes:
                     if axis.state in (State.FAULT, State.FAULT_REACTION_ACTIVE):
-                        self._latch_fault(f'{axis.name} is in FAULT after boot (error code '
-                                          f'{describe_emcy(axis.error_code)})', axis)
+                        axis.fault_seen = True
+                        axis.error_code = axis.error_code or self._sdo_read(axis, 0x603F)
+                        self._latch_fault(f'{axis.name} is in FAULT after boot: '
+                                          f'{describe_emcy(axis.error_code)}', axis)
                     else:
                         axis.stepper.set_target(State.SWITCH_ON_DISABLED, now)
             self._wait([a for a in self.axes if a.state not in (State.FAULT,
                                                                 State.FAULT_REACTION_ACTIVE)],
-                       'open')
+                       'open', fault_aborts=False)
         except BaseException:
             self._teardown()
             raise
@@ -319,6 +340,13 @@ class CanBackend(Backend):
                 w(0x1600, 0, len(rpdo_objects))
                 w(0x1400, 2, 1)                                # synchronous
                 w(0x1400, 1, cob)
+            elif n == 1 and axis.rpdo2 is not None:
+                w(0x1601, 0, 0)
+                for sub, index in enumerate(axis.rpdo2_objects, start=1):
+                    w(0x1601, sub, (index << 16) | _BITS[index])
+                w(0x1601, 0, len(axis.rpdo2_objects))
+                w(0x1401, 2, 1)
+                w(0x1401, 1, cob)
         for n in range(4):                                     # TPDOs
             cob = 0x180 + 0x100 * n + nid
             w(0x1800 + n, 1, cob | 0xC0000000)
@@ -337,15 +365,20 @@ class CanBackend(Backend):
                                    self._tpdo_handler(axis, n, struct.Struct(fmt)))
 
     def _start(self, axes: Sequence[_Axis]) -> None:
-        deadline = time.monotonic() + max(self.boot_timeout_s, 3 * self.heartbeat_ms / 1000.0)
+        wait_s = max(self.boot_timeout_s, 3 * self.heartbeat_ms / 1000.0)
+        deadline = time.monotonic() + wait_s
         for axis in axes:
+            axis.nmt_state = None
             axis.node.nmt.send_command(0x01)                   # start remote node
         for axis in axes:
-            while axis.hb_s is None and time.monotonic() < deadline:
+            while axis.nmt_state != 0x05 and time.monotonic() < deadline:
                 time.sleep(0.002)
-            if axis.hb_s is None:
-                raise DriveTimeoutError(f'no heartbeat within {deadline:.1f} s after configuring '
-                                        f'0x1017 = {self.heartbeat_ms} ms', drive=axis.name)
+            if axis.nmt_state != 0x05:
+                seen = 'no heartbeat' if axis.nmt_state is None else \
+                    f'heartbeat state 0x{axis.nmt_state:02X}'
+                raise DriveTimeoutError(f'{seen} within {wait_s:.1f} s of NMT start (heartbeat '
+                                        f'0x1017 = {self.heartbeat_ms} ms): not Operational',
+                                        drive=axis.name)
 
     def _wait_first_feedback(self, axes: Sequence[_Axis]) -> None:
         deadline = time.monotonic() + max(0.5, 20 * self.period_s)
@@ -395,6 +428,16 @@ class CanBackend(Backend):
         return write
 
     # -- receive handlers (notifier thread) ----------------------------------------------
+    @staticmethod
+    def _frame_time(timestamp: float) -> float:
+        """Monotonic time a frame reached the bus (its wall-clock stamp), not when we ran.
+
+        A receive backlog in this process must not look like a silent drive: python-can stamps
+        frames on arrival (SocketCAN: kernel; virtual: at send), so the lag is subtracted.
+        """
+        lag = time.time() - timestamp
+        return time.monotonic() - (lag if 0.0 < lag < 1.0 else 0.0)
+
     def _heartbeat_handler(self, axis: _Axis):
         def on_heartbeat(can_id: int, data: bytes, timestamp: float) -> None:
             if not data:
@@ -404,14 +447,14 @@ class CanBackend(Backend):
             if state == 0:
                 axis.bootup.set()
             else:
-                axis.hb_s = time.monotonic()
+                axis.hb_s = self._frame_time(timestamp)
         return on_heartbeat
 
     def _tpdo_handler(self, axis: _Axis, n: int, layout: struct.Struct):
         def on_tpdo(can_id: int, data: bytes, timestamp: float) -> None:
             if len(data) != layout.size:
                 return
-            now = time.monotonic()
+            now = self._frame_time(timestamp)
             if n == 0:
                 sw, pos, torque = layout.unpack(bytes(data))
                 if axis.prev_tpdo is not None and now > axis.prev_tpdo[0]:
@@ -458,9 +501,11 @@ class CanBackend(Backend):
                 if now >= self._hb_next_s:
                     self._hb_next_s = max(self._hb_next_s + self.heartbeat_ms / 1000.0, now)
                     network.send_message(0x700 + self.master_node_id, b'\x05')
-            except Exception as err:  # noqa: BLE001 - report, keep cycling
-                self._status(Level.ERROR, None, f'cycle failed: {err!r}')
-                _log.exception('CAN cycle failed')
+            except Exception as err:  # noqa: BLE001 - report (once a second), keep cycling
+                if now >= self._next_cycle_error_s:
+                    self._next_cycle_error_s = now + 1.0
+                    self._status(Level.ERROR, None, f'cycle failed: {err!r}')
+                    _log.exception('CAN cycle failed')
             next_s += period
             delay = next_s - time.monotonic()
             if delay > 0:
@@ -489,6 +534,8 @@ class CanBackend(Backend):
                 else:
                     frames.append((axis.rpdo_cob, axis.rpdo.pack(word, axis.set_point,
                                                                  axis.torque_offset)))
+                if axis.rpdo2 is not None:
+                    frames.append((axis.rpdo2_cob, axis.rpdo2.pack(axis.velocity_offset)))
         return frames
 
     def _ppm_bits(self, axis: _Axis) -> int:
@@ -505,20 +552,36 @@ class CanBackend(Backend):
 
     # -- supervision ---------------------------------------------------------------------
     def _supervise(self, now: float) -> None:
+        """Heartbeat, TPDO, NMT and fault checks of every drive; runs in the cycle thread.
+
+        After a stall of this process (the cycle ran more than 2 periods late) the receive
+        thread first gets half a heartbeat period to deliver what queued up meanwhile, so a
+        stall of our own is not taken for silent drives.
+        """
         stale_s = max(20 * self.period_s, self.heartbeat_timeout_s)
+        if self._last_cycle_s is not None and now - self._last_cycle_s > 2 * self.period_s:
+            self._grace_until_s = now + 0.5 * self.heartbeat_ms / 1000.0
+        self._last_cycle_s = now
+        timing_checks = now >= self._grace_until_s
         for axis in self.axes:
             if axis.lost:
                 continue
-            if axis.hb_s is not None and now - axis.hb_s > self.heartbeat_timeout_s:
+            if timing_checks and axis.hb_s is not None and \
+                    now - axis.hb_s > self.heartbeat_timeout_s:
                 axis.lost = True
                 self._latch_fault(f'{axis.name}: heartbeat lost ({(now - axis.hb_s) * 1000:.0f} '
                                   f'ms since the last, timeout '
                                   f'{self.heartbeat_timeout_s * 1000:.0f} ms)', axis)
                 continue
-            if axis.tpdo_s is not None and now - axis.tpdo_s > stale_s:
+            if timing_checks and axis.tpdo_s is not None and now - axis.tpdo_s > stale_s:
                 axis.lost = True
                 self._latch_fault(f'{axis.name}: no TPDO for {(now - axis.tpdo_s) * 1000:.0f} '
                                   f'ms (limit {stale_s * 1000:.0f} ms)', axis)
+                continue
+            if axis.tpdo_s is not None and axis.nmt_state not in (None, 0x05):
+                axis.lost = True
+                self._latch_fault(f'{axis.name}: heartbeat reports NMT state '
+                                  f'0x{axis.nmt_state:02X}, not Operational', axis)
                 continue
             state = axis.state
             if state in (State.FAULT, State.FAULT_REACTION_ACTIVE):
@@ -553,6 +616,7 @@ class CanBackend(Backend):
         axis.set_point = axis.position_inc if mode in (OperationMode.PPM, OperationMode.CSP) \
             else 0
         axis.torque_offset = 0
+        axis.velocity_offset = 0
 
     def _status(self, level: Level, axis: Optional[_Axis], message: str, **values: str) -> None:
         name = f'can/{axis.name}' if axis is not None else 'can/bus'
@@ -567,7 +631,7 @@ class CanBackend(Backend):
     # -- Backend interface ---------------------------------------------------------------
     @property
     def state(self) -> BridgeState:
-        """FAULT if latched or any axis faulted/lost; QUICK_STOP; ENABLED if all are; else DISABLED."""
+        """FAULT (latched, or an axis faulted or lost), QUICK_STOP, ENABLED (all axes), DISABLED."""
         with self._lock:
             states = [a.state for a in self.axes]
             if self._fault is not None or any(a.lost for a in self.axes) or any(
@@ -583,6 +647,10 @@ class CanBackend(Backend):
     def fault_reason(self) -> Optional[str]:
         """Why FAULT is latched, or None."""
         return self._fault
+
+    def read_joints(self) -> Optional[ActuatorSample]:
+        """Joint state, or None when the drives move cables (no joint encoders on the bus)."""
+        return None if any(d.is_cable for d in self.drives) else self.read()
 
     def _require_open(self) -> None:
         if not self._opened or self._closed or self._thread is None:
@@ -651,7 +719,6 @@ class CanBackend(Backend):
             for axis in self.axes:
                 self._hold_commands(axis)
                 axis.walk_error = None
-                axis.fault_seen = False
                 axis.stepper.set_target(State.SWITCH_ON_DISABLED, now, reset_fault=True)
                 targets.append(axis)
             self._fault = None
@@ -691,7 +758,10 @@ class CanBackend(Backend):
     def write(self, cmd: ActuatorCommand) -> None:
         """Convert a validated SI command into drive units; discarded unless ENABLED.
 
-        Raises CommandError (before anything is sent) if names differ, a field the drive's
+        Each drive takes the field its mode follows (PPM/CSP position, CSV velocity, CST
+        effort). Feed-forward: CSP sends velocity as 0x60B1 and effort as 0x60B2, CSV effort as
+        0x60B2; PPM has no offset objects in its RPDO and ignores them (its profile generator
+        sets the speed). Raises CommandError (before anything is sent) if names differ, a field the drive's
         mode needs is missing, a cable tension is negative, or a value overflows the drive type.
         """
         if tuple(cmd.names) != self.names:
@@ -706,7 +776,7 @@ class CanBackend(Backend):
                 raise CommandError(field_name, f'{d.name} runs {d.mode.name} and needs '
                                                f'{field_name}')
             value = float(values[i])
-            offset = 0
+            offset = velocity_offset = 0
             if d.mode == OperationMode.CST:
                 if d.is_cable and value < 0.0:
                     raise CommandError(f'effort[{i}]', f'cable {d.name} tension {value} N < 0',
@@ -718,16 +788,19 @@ class CanBackend(Backend):
                 point = d.to_increments(value)
             if d.mode in (OperationMode.CSP, OperationMode.CSV) and cmd.effort is not None:
                 offset = d.to_permille(float(cmd.effort[i]))
-            new.append((point, offset))
+            if d.mode == OperationMode.CSP and cmd.velocity is not None:
+                velocity_offset = d.to_velocity_units(float(cmd.velocity[i]))
+            new.append((point, offset, velocity_offset))
         with self._lock:
             if self.state != BridgeState.ENABLED:
                 return
-            for axis, (point, offset) in zip(self.axes, new):
+            for axis, (point, offset, velocity_offset) in zip(self.axes, new):
                 if axis.drive.mode == OperationMode.PPM:
                     if point != axis.set_point or axis.ppm_new_bit:
                         axis.ppm_pending = point
                 else:
                     axis.set_point, axis.torque_offset = point, offset
+                    axis.velocity_offset = velocity_offset
 
     def read(self) -> ActuatorSample:
         """Latest TPDO feedback in SI at the output (rad, rad/s, N m; cables m, m/s, N)."""
@@ -745,11 +818,20 @@ class CanBackend(Backend):
                               min(stamps) if stamps else time.monotonic())
 
     def poll(self, now_s: float) -> list:
-        """Run supervision, return new diagnostics (events, and drive summaries once a second)."""
+        """New diagnostics: events as they happened, drive summaries every summary_period_s.
+
+        The supervision itself runs every cycle in the cycle thread; poll also reports a
+        stalled or dead cycle thread.
+        """
         if not self._opened or self._closed:
             return []
         with self._lock:
-            self._supervise(time.monotonic())
+            last = self._last_cycle_s
+            if self._thread is not None and not self._thread.is_alive():
+                self._latch_fault('the CAN cycle thread died: no SYNC, no heartbeat', None)
+            elif last is not None and time.monotonic() - last > max(0.5, 50 * self.period_s):
+                self._status(Level.WARN, None, f'CAN cycle stalled for '
+                                               f'{time.monotonic() - last:.2f} s')
             statuses, self._statuses = self._statuses, []
             if now_s >= self._next_summary_s:
                 self._next_summary_s = now_s + self.summary_period_s
@@ -830,7 +912,8 @@ class CanBackend(Backend):
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
             with self._lock:
-                if all(a.stepper.reached for a in axes):
+                if all(a.stepper.reached or a.lost or a.state in (
+                        State.FAULT, State.FAULT_REACTION_ACTIVE) for a in axes):
                     return
             time.sleep(0.002)
 
@@ -845,6 +928,11 @@ class CanBackend(Backend):
                     self.network.send_message(0, bytes([0x80, 0]))   # all: pre-operational
             except Exception:  # noqa: BLE001
                 pass
+            if self.emulator is not None:     # let the emulated drives hear it before closing
+                deadline = time.monotonic() + 0.5
+                while time.monotonic() < deadline and any(
+                        e.nmt_state == 0x05 and not e.faults.silent for e in self.emulator.drives):
+                    time.sleep(0.002)
             try:
                 self.network.disconnect()
             except Exception:  # noqa: BLE001

@@ -14,14 +14,13 @@ controlword bit 7, so the stepper sends one word with bit 7 cleared before the w
 from __future__ import annotations
 
 import enum
-from dataclasses import dataclass
 from typing import Dict, Optional, Tuple
 
-from .errors import DriveTimeoutError, HardwareError
+from .errors import DriveTimeoutError
 
 __all__ = [
     'State', 'Command', 'SW', 'CW', 'decode_state', 'command_word', 'next_command',
-    'Cia402Stepper', 'STATE_PATTERNS', 'PPM_NEW_SETPOINT', 'PPM_CHANGE_IMMEDIATELY',
+    'Cia402Stepper', 'STATE_PATTERNS', 'TARGETS', 'PPM_NEW_SETPOINT', 'PPM_CHANGE_IMMEDIATELY',
     'PPM_RELATIVE', 'HALT',
 ]
 
@@ -255,9 +254,3 @@ class Cia402Stepper:
             State.QUICK_STOP_ACTIVE: Command.QUICK_STOP.value,
         }[self.target]
 
-
-def check_target(target: State) -> State:
-    """`target` if a master may ask for it, else HardwareError."""
-    if target not in TARGETS:
-        raise HardwareError(f'{target.name} is not a target state')
-    return target

@@ -8,6 +8,14 @@ positions outside [lower, upper], |velocity| above the velocity limit, |effort| 
 effort limit, cable tensions outside [0, tension_max], cable position/velocity fields, and
 interfaces the backend does not follow. Names are reordered only when they are a permutation
 of the expected set.
+
+Interface rule (ARCHITECTURE.md: "the fields that are filled say the interface"): the first
+filled field of position, velocity, effort is the command's interface, the servo loop it
+selects; the fields after it are feed-forward (a position command may carry velocity and
+effort, a velocity command effort). The backend must follow the interface; feed-forward goes
+through with the command and the backend uses what it can (CSP: 0x60B1 / 0x60B2 offsets, PPM:
+ignored). Every filled field is validated the same way, feed-forward included: a NaN or an
+out-of-limit feed-forward rejects the whole command.
 """
 from __future__ import annotations
 
@@ -79,7 +87,8 @@ def cable_limits(robot) -> CommandLimits:
 class CommandValidator:
     """Turns raw command fields into an `ActuatorCommand`, or raises `CommandError`.
 
-    `interfaces` are the fields the backend follows (see `Backend.interfaces`).
+    `interfaces` are the servo loops the backend follows (see `Backend.interfaces`): a command
+    whose interface (first filled field) is among them is accepted with its feed-forward.
     """
 
     def __init__(self, limits: CommandLimits,
@@ -165,10 +174,13 @@ class CommandValidator:
         if not given:
             raise CommandError('position/velocity/effort', 'no field is given; fill the ones '
                                'that say the interface', f'one of {sorted(self.interfaces)}')
-        for f in given:
-            if f not in self.interfaces:
-                raise CommandError(f, f'this {self.limits.kind} backend does not follow {f} '
-                                      'commands', f'interfaces {sorted(self.interfaces)}')
+        interface = next(f for f in COMMAND_FIELDS if f in given)
+        if interface not in self.interfaces:
+            extra = [f for f in given if f != interface]
+            also = f' (with {"/".join(extra)} as feed-forward)' if extra else ''
+            raise CommandError(interface, f'this {self.limits.kind} backend does not follow '
+                                          f'{interface} commands{also}',
+                               f'interfaces {sorted(self.interfaces)}')
         lim = self.limits
         if 'position' in given:
             self._check_range(given['position'], lim.position_min, lim.position_max, 'position',
@@ -185,7 +197,8 @@ class CommandGate:
     """The only way commands reach a backend: validated first, written only when ENABLED.
 
     `submit` raises CommandError (the backend is not touched) or returns the command written,
-    or None when the backend is not ENABLED (the command is counted as ignored).
+    or None when the backend is not ENABLED (the command is counted as ignored and kept as
+    `last_ignored`, so the caller may apply a still-fresh one right after enable).
     """
 
     def __init__(self, validator: CommandValidator, backend) -> None:
@@ -197,6 +210,7 @@ class CommandGate:
         self.accepted = 0
         self.rejected = 0
         self.ignored = 0
+        self.last_ignored: Optional[ActuatorCommand] = None
 
     def submit(self, names: Sequence[str], position=(), velocity=(), effort=()
                ) -> Optional[ActuatorCommand]:
@@ -207,6 +221,7 @@ class CommandGate:
             raise
         if self.backend.state is not BridgeState.ENABLED:
             self.ignored += 1
+            self.last_ignored = cmd
             return None
         self.backend.write(cmd)
         self.accepted += 1

@@ -11,7 +11,9 @@ in the cyclic modes, and a motor + load model.
 
 Motion model, per axis at every SYNC with dt the measured time since the previous SYNC
 (output units: rad or m, N m or N):
-- CSP: actual position = target (+ offset) at each SYNC (an ideal position loop);
+- start: each axis at its `initial_position` (as if homed there; 0 by default);
+- CSP: actual position = target (+ offset 0x60B0) at each SYNC (an ideal position loop, so the
+  velocity offset 0x60B1 is received and kept but has nothing to speed up);
 - CSV: velocity = target (+ offset), position integrates it;
 - CST: J * a = tau - b * v (built-in inertia J and viscous damping b), semi-implicit Euler in
   1 ms sub-steps; or, when a `dynamics` callback couples the drives to an arm model, the
@@ -39,6 +41,7 @@ from canopen.sdo import SdoAbortedError
 
 from .cia402 import CW, State
 from .epos4 import Epos4Drive, OperationMode, epos4_object_dictionary
+from .errors import ConfigError
 
 __all__ = ['EmulatedDrive', 'EmulatedBus', 'DriveFaults', 'DynamicsCallback']
 
@@ -89,11 +92,14 @@ class EmulatedDrive:
 
     `inertia` [kg m^2 or kg] and `damping` [N m s/rad or N s/m] are at the output.
     `boot_fault_code`: boot into Fault with this error code (0x603F) and its EMCY.
+    `initial_position` [rad or m at the output]: where the motor model starts, as if the axis
+    had been homed there; the encoder 0x6064 reads it through the drive's offset and increments
+    (NMT resets keep it: the shaft does not move when the drive reboots).
     """
 
     def __init__(self, drive: Epos4Drive, master_node_id: int = 0x7F, inertia: float = 0.05,
                  damping: float = 0.05, boot_fault_code: Optional[int] = None,
-                 product_code: int = 0x63500000) -> None:
+                 product_code: int = 0x63500000, initial_position: float = 0.0) -> None:
         self.drive = drive
         self.node_id = drive.node_id
         self.master_node_id = master_node_id
@@ -120,7 +126,9 @@ class EmulatedDrive:
                                         0x60B1: 0, 0x60B2: 0}
         self.received: List[Tuple[float, Dict[int, int]]] = []   # (time, RPDO values) log
         self.record_rpdos = False
-        self.position = 0.0      # output units
+        if not math.isfinite(initial_position):
+            raise ConfigError(f'{drive.name}: initial_position={initial_position} is not finite')
+        self.position = float(initial_position)      # output units
         self.velocity = 0.0
         self.effort = 0.0
         self.sync_count = 0
@@ -349,11 +357,12 @@ class EmulatedDrive:
             self._start_quick_stop()
 
     def _on_master_heartbeat(self, can_id: int, data: bytes, timestamp: float) -> None:
-        if not self.faults.silent:
-            self._master_hb_s = time.monotonic()
+        if not self.faults.silent:   # when it was sent (frame stamp), not when we got to it
+            lag = time.time() - timestamp
+            self._master_hb_s = time.monotonic() - (lag if 0.0 < lag < 1.0 else 0.0)
 
-    def housekeeping(self, now_s: float) -> None:
-        """Heartbeat production and consumption, fault reaction; call every few ms."""
+    def housekeeping(self, now_s: float, consume: bool = True) -> None:
+        """Heartbeat production and consumption (if `consume`), fault reaction; every few ms."""
         if self.faults.silent:
             return
         send_hb = False
@@ -364,7 +373,7 @@ class EmulatedDrive:
                 send_hb = True
             consumer = self._u(0x1016, 1)
             consumer_ms = consumer & 0xFFFF
-            if (consumer_ms and (consumer >> 16) & 0x7F == self.master_node_id
+            if (consume and consumer_ms and (consumer >> 16) & 0x7F == self.master_node_id
                     and self._master_hb_s is not None
                     and now_s - self._master_hb_s > consumer_ms / 1000.0):
                 self._master_hb_s = None
@@ -434,8 +443,7 @@ class EmulatedDrive:
             if pdo.trans_type <= 240:
                 self._pending.update(values)
             else:
-                for index, value in values.items():
-                    self._apply(index, 0, value)
+                self._apply_pdo(values)
 
     def on_sync(self, now_s: float) -> List[Tuple[float, int, bytes]]:
         """Apply latched RPDOs and step; return TPDO frames (delay_s, cob_id, data) to send."""
@@ -452,8 +460,7 @@ class EmulatedDrive:
                 self.fault(0x8250)
             self._rpdo_since_sync = False
             pending, self._pending = self._pending, {}
-            for index, value in pending.items():
-                self._apply(index, 0, value)
+            self._apply_pdo(pending)
             self._step_motion(dt)
             return self._tpdo_frames()
 
@@ -474,6 +481,14 @@ class EmulatedDrive:
                 continue
             frames.append((self.faults.tpdo_delay_s, pdo.cob_id, data))
         return frames
+
+    def _apply_pdo(self, values: Dict[int, int]) -> None:
+        """Set-points first, the controlword last: its edges act on the new set-point."""
+        for index, value in values.items():
+            if index != 0x6040:
+                self._apply(index, 0, value)
+        if 0x6040 in values:
+            self._apply(0x6040, 0, values[0x6040])
 
     # -- CiA 402 -------------------------------------------------------------------------
     def _apply(self, index: int, subindex: int, value: int) -> None:
@@ -555,11 +570,12 @@ class EmulatedDrive:
 
     def _enter_fault(self, code: int, send: bool = True) -> None:
         self.error_code = code
-        self.error_register = 0x01 | {0x8: 0x10, 0x2: 0x02, 0x3: 0x04, 0x4: 0x08}.get(
-            code >> 12, 0x80 if code in (0x8611, 0x8A80, 0x8A81, 0x8A82) else 0)
-        if code in (0x8110, 0x8111, 0x8120, 0x8130, 0x8150, 0x81FD, 0x81FE, 0x81FF, 0x8210,
-                    0x8250):
-            self.error_register = 0x11
+        group = {0x2: 0x02, 0x3: 0x04, 0x4: 0x08}.get(code >> 12, 0)      # current, voltage, temp
+        if code >> 8 in (0x81, 0x82):
+            group = 0x10                                                   # communication
+        elif code >> 8 in (0x86, 0x8A):
+            group = 0x80                                                   # motion
+        self.error_register = 0x01 | group
         self.state = State.FAULT_REACTION_ACTIVE
         self._fra_since = time.monotonic()
         self._hold_position = None
@@ -709,6 +725,8 @@ class EmulatedBus:
     object and one notifier thread: each frame is copied once for the emulator side); with
     True each drive gets its own Network on the channel, as separate devices would. A
     `dynamics` callback couples the CST axes to an arm model (needs one shared network).
+    `initial_positions`: start position of each axis in table order [rad or m at the output]
+    (None: 0), see `EmulatedDrive`.
     """
 
     def __init__(self, drives: Sequence[Epos4Drive], interface: str = 'virtual',
@@ -716,12 +734,21 @@ class EmulatedBus:
                  dynamics: Optional[DynamicsCallback] = None, separate_networks: bool = False,
                  boot_fault: Optional[Dict[str, int]] = None, inertia: float = 0.05,
                  damping: float = 0.05, housekeeping_period_s: float = 0.005,
-                 faults: Optional[Dict[str, DriveFaults]] = None) -> None:
+                 faults: Optional[Dict[str, DriveFaults]] = None,
+                 initial_positions: Optional[Sequence[float]] = None) -> None:
         if dynamics is not None and separate_networks:
             raise ValueError('a dynamics callback needs separate_networks=False')
+        drives = list(drives)
+        if initial_positions is None:
+            initial_positions = [0.0] * len(drives)
+        initial_positions = [float(v) for v in initial_positions]
+        if len(initial_positions) != len(drives):
+            raise ConfigError(f'initial_positions has {len(initial_positions)} values but the '
+                              f'drive table has {len(drives)} drives')
         boot_fault = dict(boot_fault or {})
-        self.drives = [EmulatedDrive(d, master_node_id, inertia, damping, boot_fault.get(d.name))
-                       for d in drives]
+        self.drives = [EmulatedDrive(d, master_node_id, inertia, damping, boot_fault.get(d.name),
+                                     initial_position=q0)
+                       for d, q0 in zip(drives, initial_positions)]
         self.by_name = {e.drive.name: e for e in self.drives}
         for name, knobs in (faults or {}).items():
             self.by_name[name].faults = knobs
@@ -744,6 +771,7 @@ class EmulatedBus:
         for members in groups:
             network = canopen.Network()
             network.NOTIFIER_SHUTDOWN_TIMEOUT = 1.0
+            network.NOTIFIER_CYCLE = 0.05   # recv timeout: bounds the join at disconnect
             network.connect(**self._bus_kwargs)
             network.subscribe(0x80, self._make_sync_handler(members))
             self._groups.append((network, members))
@@ -785,11 +813,18 @@ class EmulatedBus:
                 e.set_coupled_state(q, v)
 
     def _housekeeping(self) -> None:
+        last = time.monotonic()
+        grace_until = 0.0
         while not self._stop.wait(self._period_s):
             now = time.monotonic()
+            if now - last > 4 * self._period_s:
+                # this process stalled: let the receive thread deliver the queued heartbeats
+                # before judging the master (a real drive does not stall with its master)
+                grace_until = now + 0.05
+            last = now
             for emulated in self.drives:
                 try:
-                    emulated.housekeeping(now)
+                    emulated.housekeeping(now, consume=now >= grace_until)
                 except Exception:  # noqa: BLE001 - keep emulating the other drives
                     pass
 

@@ -8,13 +8,13 @@ theta_m the motor shaft angle and theta_o = theta_m / gear the gearbox output an
     y           = offset + k * theta_o,    k = direction (joint) or -direction * r (cable spool r)
     velocity    = d(theta_m)/dt * 60 / (2 pi) / 10**velocity_exponent   (rpm, 0x60A9 prefix)
     tau_m       = permille / 1000 * rated_torque                (rated = 0x6076 = I_nom * k_t)
-    effort      = tau_m * gear * direction / s,   s = 1 (joint) or r (cable)
+    effort      = tau_m * gear * direction / s,     s = 1 (joint) or r (cable)
 
 For a joint, effort * dy = tau_o * dtheta_o (power balance). For a cable, positive motor
 torque along `direction` winds the spool in: the cable shortens and the tension (the pulling
-force, which points against increasing length) is positive: tension = tau_o * direction / r. Gear efficiency is not modelled (effort is the ideal reflected
-torque). Sources: ../shared/reference/epos4-cia402.md §2.3 (units), §2.7 (error codes), §3.4
-(SDO abort codes).
+force, which points against increasing length) is positive: tension = tau_o * direction / r.
+Gear efficiency is not modelled (effort is the ideal reflected torque).
+Sources: ../shared/reference/epos4-cia402.md §2.3 (units), §2.7 (error codes), §3.4 (SDO aborts).
 """
 from __future__ import annotations
 
@@ -426,8 +426,8 @@ OD_ENTRIES: tuple = (
     (0x1016, 2, 'Consumer heartbeat time 2', _U32, 'rw', 0),
     (0x1017, 0, 'Producer heartbeat time', _U16, 'rw', 0),
     (0x1018, 1, 'Vendor-ID', _U32, 'ro', MAXON_VENDOR_ID),
-    (0x1018, 2, 'Product code', _U32, 'ro', 0x63500000),
-    (0x1018, 3, 'Revision number', _U32, 'ro', 0x01700000),
+    (0x1018, 2, 'Product code', _U32, 'ro', 0x63500000),      # made up: read your drive's
+    (0x1018, 3, 'Revision number', _U32, 'ro', 0x01700000),   # made up as well
     (0x1018, 4, 'Serial number', _U32, 'ro', 0),
     (0x1029, 1, 'Error behavior communication error', _U8, 'rw', 0),
     (0x3001, 1, 'Nominal current', _U32, 'rw', 5000),

@@ -64,7 +64,7 @@ class CommandError(HardwareError, ValueError):
 
 
 class BridgeStateError(HardwareError):
-    """A state transition was asked for that the current state does not allow (e.g. enable in FAULT)."""
+    """A transition the current state does not allow (e.g. enable in FAULT)."""
 
 
 class DriveFaultError(HardwareError):

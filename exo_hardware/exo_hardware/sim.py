@@ -34,9 +34,9 @@ import pinocchio as pin
 from exo_msgs_py.conversions import Level, Status
 
 from .backend import ActuatorCommand, ActuatorSample, Backend, BridgeState
-from .errors import BridgeStateError, ConfigError
+from .errors import BridgeStateError, CommandError, ConfigError
 
-__all__ = ['SimConfig', 'SimBackend']
+__all__ = ['SimConfig', 'SimBackend', 'emulator_dynamics']
 
 
 @dataclass(frozen=True)
@@ -162,7 +162,6 @@ class SimBackend(Backend):
             self._cmd = None
             self._q_hold = self._q.copy()
             self._restart_reference()
-            self._integral[:] = 0.0
             self._state = BridgeState.ENABLED
 
     def disable(self) -> None:
@@ -176,7 +175,6 @@ class SimBackend(Backend):
             self._state = BridgeState.QUICK_STOP
             if self._cmd is not None and self._cmd.interface == 'effort':
                 self._restart_reference()
-                self._integral[:] = 0.0
             self._cmd = None
 
     def reset_fault(self) -> None:
@@ -188,11 +186,10 @@ class SimBackend(Backend):
         if self._state is not BridgeState.ENABLED:
             return
         if cmd.names != self.names:
-            raise BridgeStateError(f'command names {cmd.names} differ from {self.names}', 'sim')
+            raise CommandError('names', f'{cmd.names} differ from the actuators {self.names}')
         prev = self._cmd.interface if self._cmd is not None else 'position'
         if prev == 'effort' and cmd.interface != 'effort':
             self._restart_reference()
-            self._integral[:] = 0.0
         self._cmd = cmd
 
     def read(self) -> ActuatorSample:
@@ -365,8 +362,57 @@ class SimBackend(Backend):
         return np.clip(tau, -self._effort_max, self._effort_max)
 
     def _restart_reference(self) -> None:
+        """Servo reference at the measured state, integral preset to carry gravity (bumpless).
+
+        Steady state of the PID is ``tau = M Ki I = g(q)``, so ``I = M^-1 g(q) / Ki``.
+        """
         self._q_ref = self._q.copy()
         self._v_ref = self._v.copy()
+        if self.cable_driven:
+            self._integral = np.zeros(self._n)
+            return
+        g = pin.computeGeneralizedGravity(self._model, self._data, self._q)
+        M = pin.crba(self._model, self._data, self._q)
+        M = np.triu(M) + np.triu(M, 1).T
+        self._integral = np.linalg.solve(M, g) / self._ki
 
     def _stamp(self) -> float:
         return self._t if self._t is not None else self._clock()
+
+
+def emulator_dynamics(robot, config: SimConfig = SimConfig(),
+                      initial_positions: Optional[Sequence[float]] = None,
+                      powered: Optional[Callable[[], bool]] = None,
+                      measured: Optional[Callable[[], Optional[np.ndarray]]] = None):
+    """A `dynamics(dt_s, effort) -> (position, velocity)` callback for `emulator.EmulatedBus`.
+
+    Couples emulated CST drives to this sim's arm, so a torque (or cable tension) command moves
+    the emulated arm as the sim loopback would. Arrays are in actuator order (joints, or cables
+    for a cable robot: length [m], rate [m/s]). `powered()` says whether every drive's power
+    stage is on; while it is not, the arm is held (brakes) at its posture, which the emulated
+    drives adopt (so `initial_positions` is where they start). For joint robots `measured()`
+    may return the drives' own positions (or None) to re-seat the sim after the drives moved by
+    themselves (quick stop, fault reaction), so no jump follows.
+    """
+    sim = SimBackend(robot, config, initial_positions=initial_positions)
+    sim.open()
+    sim.enable()
+
+    def dynamics(dt_s: float, effort) -> tuple:
+        on = powered() if powered is not None else True
+        if not on:
+            if measured is not None and not sim.cable_driven:
+                q = measured()
+                if q is not None and np.all(np.isfinite(q)):
+                    sim._q = np.clip(np.asarray(q, dtype=float), sim._lower, sim._upper)
+            sim._v[:] = 0.0
+            sim._cmd = None
+        else:
+            sim.write(ActuatorCommand(sim.names, effort=np.asarray(effort, dtype=float)))
+            if dt_s > 0:
+                sim.step(float(dt_s))
+        s = sim.read()
+        return s.position, s.velocity
+
+    dynamics.sim = sim
+    return dynamics

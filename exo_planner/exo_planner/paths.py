@@ -192,6 +192,13 @@ class WaypointPath:
             object.__setattr__(self, '_spline', CubicSpline(times, pos, bc_type='clamped'))
 
     @classmethod
+    def from_path_arrays(cls, arrays) -> 'WaypointPath':
+        """From `exo_msgs_py.conversions.PathArrays` (or anything with times_s and positions):
+        the pose stamps, taken relative to the first, are the times."""
+        times = np.asarray(arrays.times_s, dtype=float)
+        return cls(times - times[0], arrays.positions)
+
+    @classmethod
     def from_points(cls, points: Sequence, duration_s: float) -> 'WaypointPath':
         """Waypoints spread evenly over `duration_s`."""
         pts = np.asarray(points, dtype=float)

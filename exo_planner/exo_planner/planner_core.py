@@ -1,16 +1,17 @@
 """What the `planner` node does with each goal, without ROS: pick the method, check, plan.
 
-| goal                  | method zd                         | method sndf                   | method poly_nullspace         |
-|-----------------------|-----------------------------------|-------------------------------|-------------------------------|
-| path (stamped points) | ZD tracking of the spline path    | ZD tracking (same)            | ZD tracking (same)            |
-| circle (parameters)   | ZD tracking of the circle         | ZD tracking (same)            | ZD tracking (same)            |
-| joint target          | joint SNDF                        | joint SNDF                    | polynomial + nullspace k      |
-| Cartesian point       | line with SNDF speed, tracked by ZD (PE row as configured) | same, position rows only | IK, then polynomial |
+- path (stamped points) and circle (parameters): ZD tracking, whatever the method (ZD is the
+  only path tracker), with the PE row as configured;
+- joint target: joint SNDF for `zd` and `sndf`, the polynomial with nullspace k for
+  `poly_nullspace`;
+- Cartesian point (checked reachable by IK first): for `zd` a straight line with SNDF speed
+  tracked by ZD (PE row as configured); for `sndf` the same with position rows only
+  (Cartesian SNDF); for `poly_nullspace` the polynomial to the IK solution.
 
-Paths are tracked by ZD whatever the method (it is the only path tracker); a path whose first
-point is farther than `max_start_offset_m` from the current end point is rejected rather than
-jumped to. Point-to-point durations of 0 mean "shortest SNDF duration whose peak joint speed
-stays within p2p_velocity_scale * the URDF velocity limits, and at least min_duration_s".
+A path whose first point is farther than `max_start_offset_m` from the current end point is
+rejected rather than jumped to. A point-to-point duration of 0 means the shortest SNDF duration
+whose peak joint speed stays within p2p_velocity_scale * the URDF velocity limits, and at least
+min_duration_s.
 A plan that is not usable (LIMITED, INFEASIBLE) is returned with its status so the node can
 report it; bad input raises PlannerInputError / UnreachableGoalError.
 """
@@ -162,10 +163,10 @@ class PlannerCore:
     def plan_path(self, q0, times_s, positions) -> Plan:
         """ZD tracking of stamped waypoints (times from the first stamp, (N, 3) [m])."""
         q0 = self._check_q(q0, 'start joint state')
-        path = WaypointPath(np.asarray(times_s, dtype=float) - float(np.asarray(times_s)[0]),
-                            positions)
-        if path.duration_s <= 0:
+        times = np.asarray(times_s, dtype=float)
+        if times.ndim != 1 or times.size < 2:
             raise PlannerInputError('goal path needs at least two poses with increasing stamps')
+        path = WaypointPath(times - times[0], positions)
         offset = float(np.linalg.norm(path.start_point - self.zd.end_point(q0)))
         if offset > self.config.max_start_offset_m:
             raise PlannerInputError(

@@ -12,17 +12,19 @@ Feasibility is a callable `feasible(q, qd, qdd) -> (bool, margin)` (for cable4, 
 as infeasible when limits are given. The count is piecewise constant in k, so candidates are
 ranked by the key (count, total violation, -worst margin): the violation sum of negative
 margins and the worst margin are continuous surrogates that steer the search where the count is
-flat. Search: k = 0, then one global coordinate sweep over a grid that is dense near 0 and
-spans the whole box, then a compass pattern search with halving steps, within an evaluation
-budget. Evaluations stop early once a candidate can no longer beat the best count (samples are
-tried in the order of how far the nullspace term moves them).
+flat. Search, within an evaluation budget: k = 0; one coordinate sweep over a grid that is
+dense near 0 and spans the whole box; while samples stay infeasible, scrambled Sobol points over
+the whole box; then a compass pattern search with halving steps. An evaluation stops early once
+the candidate can no longer beat the best count (samples are tried in the order of how far the
+nullspace term moves them).
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable, Optional, Tuple
+from typing import Callable, Tuple
 
 import numpy as np
+from scipy.stats import qmc
 
 from .errors import PlannerInputError
 
@@ -100,11 +102,12 @@ def plan_poly_nullspace(q_i, q_f, duration_s: float, feasible: Feasibility,
                         qd_i=None, qd_f=None, samples: int = 200, k_min: float = -400.0,
                         k_max: float = 400.0, lower=None, upper=None,
                         max_evaluations: int = 300, refine: bool = True,
-                        t_i: float = 0.0) -> PolyNullspaceResult:
+                        n_global: int = 32, t_i: float = 0.0) -> PolyNullspaceResult:
     """Choose k (n,) in [k_min, k_max] minimising infeasible samples (paper 002, Eq. 10).
 
-    q_i, q_f, qd_i, qd_f (n,) [rad, rad/s] at t_i and t_i + duration_s. `refine` runs the
-    pattern search after the sweep (it raises the margin once the count is already 0).
+    q_i, q_f, qd_i, qd_f (n,) [rad, rad/s] at t_i and t_i + duration_s. `n_global` Sobol
+    points over the whole box are tried while samples stay infeasible after the sweep; `refine`
+    runs the pattern search last (it raises the margin once the count is already 0).
     """
     q_i = np.asarray(q_i, dtype=float)
     q_f = np.asarray(q_f, dtype=float)
@@ -145,6 +148,8 @@ def plan_poly_nullspace(q_i, q_f, duration_s: float, feasible: Feasibility,
         q = base[0] + basis[0][:, None] * k
         qd = base[1] + basis[1][:, None] * k
         qdd = base[2] + basis[2][:, None] * k
+        if batch is not None:
+            return _evaluate_batch(q, qd, qdd)
         count, violation, worst = 0, 0.0, np.inf
         for s in order:
             if lower is not None:
@@ -166,6 +171,30 @@ def plan_poly_nullspace(q_i, q_f, duration_s: float, feasible: Feasibility,
                     return (count, np.inf, np.inf)
         return (count, violation, -worst)
 
+    batch = getattr(feasible, 'batch', None)
+
+    def _evaluate_batch(q, qd, qdd) -> tuple:
+        # one vectorised feasibility call for all samples (same key as the loop above)
+        count, violation, worst = 0, 0.0, np.inf
+        inside = np.ones(q.shape[0], dtype=bool)
+        if lower is not None:
+            lim = np.min(np.minimum(q - lower, upper - q), axis=1)
+            outside = lim < 0.0
+            inside = ~outside
+            count += int(outside.sum())
+            violation += float(np.sum(1e3 * -lim[outside] + 1.0))
+            if outside.any():
+                worst = min(worst, float(lim[outside].min()))
+        if inside.any():
+            ok, margins = batch(q[inside], qd[inside], qdd[inside])
+            ok = np.asarray(ok, dtype=bool)
+            margins = np.asarray(margins, dtype=float)
+            margins = np.where(np.isfinite(margins), margins, np.where(ok, 1e9, -1e9))
+            worst = min(worst, float(margins.min()))
+            count += int((~ok).sum())
+            violation += float(np.sum(np.maximum(-margins[~ok], 0.0) + 1e-9))
+        return (count, violation, -worst)
+
     k_best = np.zeros(n)
     key_best = evaluate(k_best)
     key_zero = key_best
@@ -183,6 +212,17 @@ def plan_poly_nullspace(q_i, q_f, duration_s: float, feasible: Feasibility,
                 continue
             k = k_best.copy()
             k[j] = value
+            key = evaluate(k, key_best[0])
+            if better(key, key_best):
+                k_best, key_best = k, key
+    if key_best[0] > 0 and n_global > 0:
+        # global stage over the whole box: scrambled Sobol points, cubed so they crowd near 0
+        # (where useful k lie for durations of seconds) yet still reach the bounds
+        u = qmc.Sobol(d=n, scramble=True, seed=0).random(int(n_global)) * 2.0 - 1.0
+        for row in u ** 3:
+            if evaluations >= budget or key_best[0] == 0:
+                break
+            k = np.clip(np.where(row >= 0, row * k_max, -row * k_min), k_min, k_max)
             key = evaluate(k, key_best[0])
             if better(key, key_best):
                 k_best, key_best = k, key

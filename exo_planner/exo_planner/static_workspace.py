@@ -1,4 +1,4 @@
-"""Static workspace of a cable-driven arm and motor placement that enlarges it (paper 002, Sec. III-B).
+"""Static workspace of a cable-driven arm, and a motor placement enlarging it (paper 002 III-B).
 
 Frames: W = the robot base frame at the shoulder centre; F = `robot.anterior` (forward),
 U = -gravity / |gravity| (up), L = U x F (lateral; outward for cable4's left arm).
@@ -89,7 +89,8 @@ def mfuv_points(robot, grid: MfuvGrid = MfuvGrid()) -> np.ndarray:
 
 @dataclass(frozen=True)
 class WorkspacePoints:
-    """Test points and their IK: points_m (K, 3), q (K', n) of the reachable ones, reachable (K,)."""
+    """Test points and their IK: points_m (K, 3), q (K', n) of the reachable ones, reachable (K,).
+    """
 
     points_m: np.ndarray
     q: np.ndarray
@@ -134,7 +135,9 @@ class StaticWorkspace:
         from exo_description import errors as desc_errors
         qs, ok = [], np.zeros(len(pts), dtype=bool)
         seed = None
-        iterator = progress(range(len(pts)), desc='inverse kinematics') if progress else range(len(pts))
+        iterator = range(len(pts))
+        if progress:
+            iterator = progress(iterator, desc='inverse kinematics')
         for k in iterator:
             try:
                 q = self.robot.inverse_kinematics(pts[k], seed)
@@ -214,10 +217,12 @@ class StaticWorkspace:
     def score(self, angles, margin_scale_n: float = 20.0) -> float:
         """count + a tie-break in [0, 1): the mean of 0.5 (1 + tanh(margin / scale))."""
         m = self.margins(angles)
-        return float(np.count_nonzero(m >= 0.0) + 0.5 * (1.0 + np.mean(np.tanh(m / margin_scale_n))))
+        tie_break = 0.5 * (1.0 + np.mean(np.tanh(m / margin_scale_n)))
+        return float(np.count_nonzero(m >= 0.0) + tie_break)
 
 
-def optimize_motor_angles(workspace: StaticWorkspace, bounds_rad: Sequence[float] = (0.0, math.pi),
+def optimize_motor_angles(workspace: StaticWorkspace,
+                          bounds_rad: Sequence[float] = (-math.pi / 4, 5 * math.pi / 4),
                           min_separation_rad: float = 0.3, restarts: int = 40,
                           initial_step_rad: float = 0.4, final_step_rad: float = 0.01,
                           max_evaluations: int = 600, seed: int = 0,

@@ -26,11 +26,13 @@ Output velocities are zdot at the samples; accelerations are its second-order fi
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 from typing import Optional
 
 import numpy as np
 import pinocchio as pin
+from scipy.linalg.lapack import dposv
 
 from .activations import ACTIVATIONS, make_activation
 from .errors import PlannerInputError
@@ -38,7 +40,8 @@ from .metrics import joint_limit_margin, max_tracking_error, pe_range, pevi
 from .paths import DesiredPath
 from .plan import Plan, PlanStatus
 
-__all__ = ['ZDOptions', 'ZeroingDynamics', 'bounded_min_norm', 'min_norm', 'plan_zd', 'sndf_cartesian']
+__all__ = ['ZDOptions', 'ZeroingDynamics', 'bounded_min_norm', 'min_norm', 'plan_zd',
+           'sndf_cartesian']
 
 
 @dataclass(frozen=True)
@@ -75,16 +78,16 @@ class ZDOptions:
 def min_norm(A: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Minimum-norm solution of the wide system A x = b (rows <= columns).
 
-    Fast path x = A^T (A A^T)^{-1} b (a rows x rows solve; W = A^T A is never formed), accepted
-    only when it meets A x = b to 1e-12 relative; otherwise (rank deficient, ill conditioned)
-    SVD least squares, which returns the minimum-norm least-squares solution.
+    Fast path x = A^T (A A^T)^{-1} b (a rows x rows Cholesky solve, LAPACK dposv; W = A^T A is
+    never formed), accepted only when it meets A x = b to 1e-12 relative; otherwise (rank
+    deficient, ill conditioned) SVD least squares, the minimum-norm least-squares solution.
     """
-    try:
-        x = A.T @ np.linalg.solve(A @ A.T, b)
-        if np.linalg.norm(A @ x - b) <= 1e-12 * (1.0 + np.linalg.norm(b)):
+    _, y, info = dposv(A @ A.T, b)   # Cholesky of the rows x rows Gram matrix
+    if info == 0:
+        x = A.T @ y
+        res = A @ x - b
+        if math.sqrt(res @ res) <= 1e-12 * (1.0 + math.sqrt(b @ b)):
             return x
-    except np.linalg.LinAlgError:
-        pass
     return np.linalg.lstsq(A, b, rcond=None)[0]
 
 
@@ -141,18 +144,38 @@ class ZeroingDynamics:
         self.upper = np.asarray(robot.upper, dtype=float)
         vlim = np.asarray(robot.velocity_limit, dtype=float)
         self._vlim_raw = np.where((vlim > 0) & np.isfinite(vlim), vlim, np.inf)
+        self._A = np.empty((4, self.n))
+        self._b = np.empty(4)
         self._configure()
 
     def _configure(self) -> None:
         o = self.options
         self._phi = make_activation(o.activation, o.activation_p, o.activation_xi)
         self.vmax = self._vlim_raw * o.velocity_scale
+        self._neg_vmax = -self.vmax
+        self._k_lo = o.limit_gain * (self.lower + o.limit_margin_rad)
+        self._k_hi = o.limit_gain * (self.upper - o.limit_margin_rad)
 
     def with_options(self, **changes) -> 'ZeroingDynamics':
         """This tracker with some options changed (model and data are shared)."""
         other = object.__new__(ZeroingDynamics)
         other.__dict__.update(self.__dict__)
         other.options = replace(self.options, **changes)
+        other._configure()
+        return other
+
+    def with_limits(self, lower=None, upper=None) -> 'ZeroingDynamics':
+        """This tracker with other joint position limits (n,) [rad], e.g. tighter than the URDF's
+        for a task that must stay in a smaller range."""
+        other = self.with_options()
+        for name, value in (('lower', lower), ('upper', upper)):
+            if value is not None:
+                arr = np.asarray(value, dtype=float)
+                if arr.shape != (self.n,) or not np.all(np.isfinite(arr)):
+                    raise PlannerInputError(f'{name} must be {self.n} finite values, got {value}')
+                setattr(other, name, arr.copy())
+        if np.any(other.lower > other.upper):
+            raise PlannerInputError(f'lower {other.lower} exceeds upper {other.upper}')
         other._configure()
         return other
 
@@ -163,8 +186,8 @@ class ZeroingDynamics:
         pin.computeJointJacobians(m, d, q)
         r = pin.updateFramePlacement(m, d, self.frame_id).translation.copy()
         J = pin.getFrameJacobian(m, d, self.frame_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[:3]
+        U = float(pin.computePotentialEnergy(m, d))  # uses the placements computed above
         g = pin.computeGeneralizedGravity(m, d, q).copy()
-        U = float(pin.computePotentialEnergy(m, d, q))
         return r, J, U, g
 
     def end_point(self, q: np.ndarray) -> np.ndarray:
@@ -175,10 +198,10 @@ class ZeroingDynamics:
         return float(pin.computePotentialEnergy(self.model, self.data, q))
 
     def rate_bounds(self, q: np.ndarray) -> tuple:
-        o = self.options
-        lo = np.maximum(-self.vmax, o.limit_gain * (self.lower + o.limit_margin_rad - q))
-        hi = np.minimum(self.vmax, o.limit_gain * (self.upper - o.limit_margin_rad - q))
-        return lo, hi
+        """Joint-rate bounds (lo, hi) [rad/s] at q (see the module docstring)."""
+        kq = self.options.limit_gain * q
+        return (np.maximum(self._neg_vmax, self._k_lo - kq),
+                np.minimum(self.vmax, self._k_hi - kq))
 
     def rate(self, q: np.ndarray, r_d: np.ndarray, rdot_d: np.ndarray, u0: float) -> tuple:
         """zdot at q for the desired point r_d and velocity rdot_d (paper 000, Eq. 7).
@@ -191,8 +214,11 @@ class ZeroingDynamics:
         b_pos = rdot_d - o.gamma * self._phi(r - r_d)
         lo, hi = self.rate_bounds(q)
         if o.pe_constraint:
-            A = np.vstack((J, g))
-            b = np.append(b_pos, -o.gamma * self._phi(np.array([U - u0]))[0])
+            A, b = self._A, self._b
+            A[:3] = J
+            A[3] = g
+            b[:3] = b_pos
+            b[3] = -o.gamma * self._phi(U - u0)
             zdot, met = bounded_min_norm(A, b, lo, hi, o.residual_tol)
             if met:
                 return zdot, r, U, 0

@@ -75,3 +75,10 @@ def test_smoother_disabled_and_bad_steps():
         HtfSmoother(1, steps=-1)
     with pytest.raises(ControllerInputError, match='htf_steps'):
         htf_arguments(0)
+
+
+def test_smoother_passes_a_fast_smooth_demand_without_lag():
+    sm = HtfSmoother(1, steps=10, step_threshold_nm=0.5)
+    demand = np.sin(np.linspace(0.0, 6.0, 600)) * 30.0       # up to 0.3 N m per cycle, curved
+    out = np.array([sm.step([d])[0] for d in demand])
+    np.testing.assert_array_equal(out, demand)

@@ -10,6 +10,7 @@ from exo_controller.tension import AllocationMethod, TensionAllocator, TensionSo
 
 BOUND_TOL = 1e-6
 EQ_TOL = 1e-6
+NOISE_NM = 0.95    # torque noise that makes about 20 % of the instances infeasible on cable4
 
 
 @pytest.fixture(scope='module')
@@ -33,7 +34,7 @@ def random_instances(robot, count: int, seed: int):
         q = rng.uniform(robot.lower, robot.upper)
         jac = robot.cable_jacobian(q)
         t = rng.uniform(robot.tension_min, robot.tension_max)
-        yield q, jac, jac @ t + rng.normal(scale=0.55, size=robot.nq)
+        yield q, jac, jac @ t + rng.normal(scale=NOISE_NM, size=robot.nq)
 
 
 @pytest.mark.parametrize('method', ['min_norm', 'min_sum'])
@@ -56,7 +57,7 @@ def test_allocation_bounds_equation_and_verdicts_agree_with_highs_on_1000_instan
             infeasible += 1
             assert residual > EQ_TOL
         assert res.method == method
-    assert 100 <= infeasible <= 300, f'{infeasible} of 1000 infeasible; the test wants ~20 %'
+    assert 120 <= infeasible <= 300, f'{infeasible} of 1000 infeasible; the test wants ~20 %'
 
 
 def test_min_norm_is_the_least_norm_admissible_solution():
@@ -142,3 +143,17 @@ def test_result_is_frozen_and_read_only(robot):
         res.feasible = True
     with pytest.raises(ValueError):
         res.tensions_n[0] = 1.0
+
+
+def test_direct_solver_path_gives_the_public_osqp_api_result():
+    rng = np.random.default_rng(9)
+    fast = TensionSolver(4, 6, 5.0, 200.0, 'min_norm')
+    public = TensionSolver(4, 6, 5.0, 200.0, 'min_norm')
+    assert fast._raw is not None
+    public._raw = None
+    for _ in range(100):
+        jac = rng.normal(scale=0.05, size=(4, 6))
+        tau = jac @ rng.uniform(5.0, 200.0, size=6) + rng.normal(scale=0.5, size=4)
+        a, b = fast.solve(jac, tau), public.solve(jac, tau)
+        assert a.feasible == b.feasible
+        np.testing.assert_allclose(a.tensions_n, b.tensions_n, atol=1e-6)

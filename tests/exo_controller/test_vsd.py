@@ -80,3 +80,12 @@ def test_stage_passes_torque_through_when_switched_off_and_at_rest():
     assert out[1] == pytest.approx(1.0, abs=1e-6)            # gravity compensation passes
     with pytest.raises(ControllerInputError, match='k_s'):
         VirtualSpringDamper(1, VsdParams(k_s=0.0))
+
+
+def test_the_oscillation_check_detects_a_lightly_damped_spring():
+    """Negative control: a real-spring-like joint (little damping) rings, and the check sees it."""
+    t, tau = rectangular_wave()
+    r = simulate_vsd_joint(tau, DT, VsdParams(b_s=0.0))          # a spring without its damper
+    seg = r['q_dot'][int(0.5 / DT) + 1:int(HALF / DT) + 1]
+    assert overshoot(r['q_dot'], int(0.5 / DT) + 1, int(HALF / DT) + 1) > 0.01
+    assert extrema(seg) > 2

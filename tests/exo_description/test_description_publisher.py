@@ -67,3 +67,12 @@ def test_joint_states_with_wrong_names_are_reported_not_fatal(ros):
     d = ros.wait_for(reported, 30.0, 'an ERROR diagnostic')
     assert 'unknown joint names' in d.status[0].message
     assert proc.returncode is None
+
+
+@pytest.mark.ros
+def test_an_unknown_robot_stops_the_node_with_a_reason(ros):
+    proc = ros.start('exo_description', 'description_publisher', params={'robot': 'nope'})
+    proc.expect_exit = True
+    ros.wait_for(lambda: proc.returncode is not None, 30.0, 'the node to exit')
+    assert proc.returncode != 0
+    assert "'nope'" in proc.log()

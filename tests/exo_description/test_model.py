@@ -255,3 +255,76 @@ def test_elbow_and_cables_only_where_the_robot_has_them():
         robot.cable_lengths(np.zeros(6))
     with pytest.raises(ModelError, match='not cable-driven'):
         robot.cable_jacobian(np.zeros(6))
+
+
+def test_a_urdf_path_loads_with_the_given_gravity():
+    builtin = load_robot('rehab4')
+    other = load_robot(builtin.urdf_path, gravity=(0.0, -9.81, 0.0))
+    assert other.joint_names == builtin.joint_names
+    q = np.radians([-30, 20, 0, 60])
+    np.testing.assert_array_equal(other.end_point(q), builtin.end_point(q))
+    assert other.potential_energy(q) == pytest.approx(builtin.potential_energy(q), abs=1e-12)
+    assert not other.is_cable_driven
+    np.testing.assert_array_equal(load_robot(builtin.urdf_path).gravity, [0.0, 0.0, -9.81])
+
+
+@pytest.mark.parametrize('kwargs, match', [
+    ({'gravity': (0.0, float('nan'), 0.0)}, 'gravity'),
+    ({'gravity': (0.0, 9.81)}, 'gravity'),
+    ({'anterior': (0.0, 0.0, 0.0)}, 'anterior'),
+])
+def test_bad_load_options_raise_model_errors(kwargs, match):
+    with pytest.raises(ModelError, match=match):
+        load_robot('rehab4', **kwargs)
+
+
+def test_a_missing_or_broken_urdf_is_a_model_error(tmp_path):
+    with pytest.raises(ModelError, match='missing.urdf'):
+        load_robot(tmp_path / 'missing.urdf')
+    broken = tmp_path / 'broken.urdf'
+    broken.write_text('<robot name="x"><link name="a"/><joint name="j" type="revolute">')
+    with pytest.raises(ModelError, match='broken.urdf'):
+        load_robot(broken)
+
+
+def test_a_robot_may_be_shared_by_threads():
+    import threading
+    robot = load_robot('industrial6')
+    rng = np.random.default_rng(11)
+    qs = rng.uniform(robot.lower, robot.upper, size=(4, 6))
+    expected = [industrial6_eq1(q)[:3, 3] for q in qs]
+    errors = []
+
+    def work(k):
+        for _ in range(300):
+            if not np.allclose(robot.end_point(qs[k]), expected[k], atol=1e-12):
+                errors.append(k)
+
+    threads = [threading.Thread(target=work, args=(k,)) for k in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert errors == []
+
+
+@pytest.mark.parametrize('name', ROBOTS)
+def test_limits_and_gravity_are_read_only(name):
+    robot = load_robot(name)
+    for arr in (robot.lower, robot.upper, robot.velocity_limit, robot.effort_limit,
+                robot.gravity, robot.tension_max):
+        with pytest.raises(ValueError):
+            arr[...] = 0.0
+
+
+def test_frame_helpers_agree_with_the_end_point_and_elbow():
+    robot = load_robot('cable4')
+    q = np.array([0.5, 0.3, -0.2, 1.0])
+    links = robot.link_positions(q)
+    np.testing.assert_array_equal(links['end_point'], robot.end_point(q))
+    np.testing.assert_array_equal(links['elbow'], robot.elbow_point(q))
+    np.testing.assert_array_equal(robot.frame_position(q, 'end_point'), robot.end_point(q))
+    np.testing.assert_array_equal(robot.frame_jacobian(q, 'end_point')[:3],
+                                  robot.end_point_jacobian(q))
+    with pytest.raises(ModelError, match='tibia'):
+        robot.frame_position(q, 'tibia')

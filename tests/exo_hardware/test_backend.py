@@ -91,7 +91,8 @@ def test_read_joints_defaults_to_read_for_joint_actuators():
         def quick_stop(self): pass
         def reset_fault(self): pass
         def write(self, cmd): pass
-        def read(self): return ActuatorSample(self.names, np.ones(2), np.zeros(2), np.zeros(2), 1.0)
+        def read(self):
+            return ActuatorSample(self.names, np.ones(2), np.zeros(2), np.zeros(2), 1.0)
         def poll(self, now_s): return []
         state = property(lambda self: BridgeState.DISABLED)
         def close(self): pass

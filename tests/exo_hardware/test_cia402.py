@@ -1,4 +1,4 @@
-"""CiA 402 state machine: decoding against the DS402 bit patterns, walks against a reference drive."""
+"""CiA 402 state machine: decoding against DS402 bit patterns, walks against a reference drive."""
 import itertools
 import random
 

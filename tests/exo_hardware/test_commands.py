@@ -119,8 +119,9 @@ def test_commands_are_ignored_unless_enabled():
     for state in (BridgeState.DISABLED, BridgeState.QUICK_STOP, BridgeState.FAULT):
         backend = RecordingBackend(state=state)
         gate = CommandGate(CommandValidator(LIMITS), backend)
-        assert gate.submit(NAMES, effort=[1.0, 1.0, 1.0]) is None
+        assert gate.submit(NAMES, effort=[1.0, 2.0, 3.0]) is None
         assert backend.writes == [] and gate.ignored == 1
+        np.testing.assert_array_equal(gate.last_ignored.effort, [1.0, 2.0, 3.0])
 
 
 def test_interface_the_backend_does_not_follow_is_rejected():
@@ -131,11 +132,65 @@ def test_interface_the_backend_does_not_follow_is_rejected():
     assert validator.validate(NAMES, effort=[1, 2, 3]).interface == 'effort'
 
 
+def test_position_command_carries_velocity_and_effort_feed_forward_to_a_position_backend():
+    backend = RecordingBackend()
+    backend.interfaces = frozenset({'position'})          # e.g. EPOS4s in PPM or CSP
+    gate = CommandGate(CommandValidator(LIMITS, backend.interfaces), backend)
+    cmd = gate.submit(['j2', 'j3', 'j1'], position=[-1.5, 2.0, 0.5], velocity=[0.3, -0.1, 0.2],
+                      effort=[1.0, 2.0, 3.0])
+    assert cmd.interface == 'position' and backend.writes == [cmd]
+    np.testing.assert_array_equal(cmd.position, [0.5, -1.5, 2.0])
+    np.testing.assert_array_equal(cmd.velocity, [0.2, 0.3, -0.1])
+    np.testing.assert_array_equal(cmd.effort, [3.0, 1.0, 2.0])
+
+
+def test_velocity_command_carries_effort_feed_forward_to_a_velocity_backend():
+    cmd = CommandValidator(LIMITS, {'velocity'}).validate(NAMES, velocity=[0.1, 0.2, 0.3],
+                                                          effort=[1.0, 0.0, -1.0])
+    assert cmd.interface == 'velocity' and cmd.position is None
+    np.testing.assert_array_equal(cmd.effort, [1.0, 0.0, -1.0])
+
+
+# (description, interfaces, position, velocity, effort, field the error must name)
+NOT_FOLLOWED_OR_BAD_FEED_FORWARD = [
+    ('velocity only to a position backend', {'position'}, [], [0.1, 0.0, 0.0], [], 'velocity'),
+    ('velocity + effort to a position backend', {'position'}, [], [0.1, 0, 0], [1, 0, 0],
+     'velocity'),
+    ('effort only to a position backend', {'position'}, [], [], [1.0, 0.0, 0.0], 'effort'),
+    ('position + effort to a torque backend', {'effort'}, [0, 0, 0], [], [1, 0, 0], 'position'),
+    ('NaN velocity feed-forward', {'position'}, [0, 0, 0], [0.0, math.nan, 0.0], [],
+     'velocity[1]'),
+    ('inf effort feed-forward', {'position'}, [0, 0, 0], [], [0.0, 0.0, math.inf], 'effort[2]'),
+    ('velocity feed-forward over limit', {'position'}, [0, 0, 0], [2.5, 0.0, 0.0], [],
+     'velocity[j1]'),
+    ('effort feed-forward over limit', {'position'}, [0, 0, 0], [0, 0, 0], [0.0, 0.0, -10.5],
+     'effort[j3]'),
+    ('velocity feed-forward too short', {'position'}, [0, 0, 0], [0.0, 0.0], [], 'velocity'),
+    ('position out of range with feed-forward', {'position'}, [0.0, 2.1, 0.0], [0, 0, 0], [],
+     'position[j2]'),
+]
+
+
+@pytest.mark.parametrize('what,interfaces,pos,vel,eff,field', NOT_FOLLOWED_OR_BAD_FEED_FORWARD,
+                         ids=[m[0] for m in NOT_FOLLOWED_OR_BAD_FEED_FORWARD])
+def test_unfollowed_interface_or_bad_feed_forward_never_reaches_the_backend(
+        what, interfaces, pos, vel, eff, field):
+    backend = RecordingBackend()
+    backend.interfaces = frozenset(interfaces)
+    gate = CommandGate(CommandValidator(LIMITS, interfaces), backend)
+    with pytest.raises(CommandError) as info:
+        gate.submit(NAMES, pos, vel, eff)
+    assert info.value.field == field
+    assert backend.writes == [] and (gate.rejected, gate.accepted) == (1, 0)
+
+
 @pytest.mark.parametrize('pos,vel,eff,field', [
     ([], [], [-0.1, 5.0], 'effort[c1]'),          # cables only pull
     ([], [], [10.0, 80.5], 'effort[c2]'),         # above tension_max
     ([0.3, 0.3], [], [], 'position'),             # cables take tension only
     ([], [0.0, 0.0], [], 'velocity'),
+    ([0.3, 0.3], [], [5.0, 5.0], 'position'),     # not even with a tension alongside
+    ([], [0.0, 0.0], [5.0, 5.0], 'velocity'),
     ([], [], [math.nan, 1.0], 'effort[0]'),
 ])
 def test_malformed_cable_command_is_rejected(pos, vel, eff, field):

@@ -33,6 +33,7 @@ class Master:
     def __init__(self, channel: str, node_id: int = 5) -> None:
         self.network = canopen.Network()
         self.network.NOTIFIER_SHUTDOWN_TIMEOUT = 0.5
+        self.network.NOTIFIER_CYCLE = 0.05
         self.network.connect(interface='virtual', channel=channel)
         self.node = canopen.RemoteNode(node_id, epos4_object_dictionary(node_id))
         self.network.add_node(self.node)
@@ -190,6 +191,19 @@ def test_rpdo_timeout_and_dropped_tpdos(rig):
     assert emu.state in (State.FAULT, State.FAULT_REACTION_ACTIVE)
 
 
+def test_delayed_tpdos_arrive_late(rig):
+    bus, master, emu = rig
+    configure_cst(master)
+    run_sync(master, 0x06, 0, 2)
+    emu.faults.tpdo_delay_s = 0.06
+    before = len(master.got(0x185))
+    sent = time.monotonic()
+    master.network.send_message(0x205, struct.pack('<Hh', 0x06, 0))
+    master.network.send_message(0x80, b'')
+    wait_for(lambda: len(master.got(0x185)) > before, what='delayed TPDO')
+    assert master.got(0x185)[before][0] - sent >= 0.05
+
+
 def test_heartbeat_consumer_faults_drive_when_master_goes_silent(rig):
     bus, master, emu = rig
     configure_cst(master)
@@ -199,6 +213,7 @@ def test_heartbeat_consumer_faults_drive_when_master_goes_silent(rig):
     master.network.send_message(0x77F, b'\x05')           # one master heartbeat, then silence
     wait_for(lambda: emu.error_code == 0x8130, timeout_s=2.0, what='heartbeat error')
     assert 0x8130 in emu.emcy_sent and emu.nmt_state == 0x7F
+    wait_for(lambda: emu.state == State.FAULT, what='fault after the reaction')
     emu._on_controlword(0x00)
     emu._on_controlword(0x80)
     assert emu.state == State.FAULT          # needs NMT reset communication first

@@ -152,6 +152,11 @@ def test_malformed_commands_are_rejected_with_diagnostics_and_never_move_the_arm
     for m in states[n0:]:
         np.testing.assert_allclose(m.position, q_hold, atol=5e-3)
     assert proc.returncode is None
+    # the other services: quick stop, disable, reset_fault (no fault: stays disabled)
+    for srv, after in ((topics.SRV_QUICK_STOP, 'QUICK_STOP'), (topics.SRV_DISABLE, 'DISABLED'),
+                       (topics.SRV_RESET_FAULT, 'DISABLED')):
+        resp = trigger(ros, srv)
+        assert resp.success and resp.message.endswith(f'-> {after}'), resp.message
 
 
 def test_cable4_publishes_cable_states_and_takes_tensions(ros):
@@ -170,11 +175,76 @@ def test_cable4_publishes_cable_states_and_takes_tensions(ros):
     ros.wait_for(lambda: np.allclose(cables[-1].effort, 10.0), 30, 'tensions applied')
     ros.wait_for(lambda: np.linalg.norm(positions(states) - q0) > 0.01, 30, 'the arm to move')
     pull.active = False
+    proc.expect_exit = True
+    proc.send_signal(signal.SIGINT)
+    assert proc.proc.wait(30) == 0, proc.log()     # SIGINT: clean exit
+    assert 'backend closed: state=DISABLED' in proc.log()
 
 
-def test_bad_parameters_exit_with_a_clear_error(ros):
-    proc = ros.start('exo_hardware', 'hardware_bridge',
-                     params={'robot': 'rehab4', 'mode': 'sim', 'command_timeout': -1.0})
+@pytest.mark.parametrize('params,says', [
+    ({'command_timeout': -1.0}, 'command_timeout'),
+    ({'mode': 'can', 'emulate': True, 'can.interface': 'socketcan'}, 'emulate'),
+    ({'initial_positions': [0.0, 0.0, 0.0, 9.0]}, 'initial_positions[3]'),
+    ({'mode': 'can', 'emulate': True, 'can.mode': 'CSP', 'can.channel': 'h_bad_q0',
+      'initial_positions': [0.0, 0.0, 9.0, 0.0]}, 'initial_positions[2]'),
+    ({'mode': 'can', 'emulate': True, 'drive_table': '/nonexistent/epos4.yaml'}, 'epos4.yaml'),
+])
+def test_bad_parameters_exit_with_a_clear_error(ros, params, says):
+    proc = ros.start('exo_hardware', 'hardware_bridge', params={'robot': 'rehab4', **params},
+                     name=f'bad_{says}'.replace('[', '').replace(']', '').replace('/', ''))
     proc.expect_exit = True
     assert proc.proc.wait(60) == 1
-    assert 'command_timeout' in proc.log()
+    assert says in proc.log()
+
+
+def test_can_mode_with_emulated_drives_moves_on_torque_and_sigterm_disables_every_drive(ros):
+    proc, states, diags = start_bridge(ros, mode='can', emulate=True, rate_hz=100.0,
+                                       **{'can.channel': f'e2_test_{ros.domain_id}'})
+    np.testing.assert_allclose(positions(states), RAISED, atol=1e-3)   # drives adopt the posture
+    # the controller streams gravity compensation plus a lift before enable
+    tau = REHAB4.gravity_torque(np.array(RAISED)) + np.array([0.0, 4.0, 0.0, 0.0])
+    push = Streamer(ros, topics.JOINT_COMMAND, REHAB4.joint_names, effort=tau)
+    push.active = True
+    n0 = len(states)
+    ros.wait_for(lambda: len(states) >= n0 + 20 and push.sent > 10, 30, 'disabled samples')
+    np.testing.assert_allclose(positions(states), RAISED, atol=1e-3)   # nothing moves
+    resp = trigger(ros, topics.SRV_ENABLE)
+    assert resp.success, resp.message
+    ros.wait_for(lambda: positions(states)[1] > RAISED[1] + 0.05, 30,
+                 'shoulder_flexion to lift under a CST torque')
+    assert abs(positions(states)[0] - RAISED[0]) < 0.2   # held by the streamed torque, no drop
+    push.active = False
+    ros.wait_for(lambda: any(s.level == Level.WARN
+                             for s in statuses(diags, 'hardware_bridge: watchdog')), 30,
+                 'watchdog quick stop on the drives')
+    proc.send_signal(signal.SIGTERM)
+    proc.expect_exit = True
+    assert proc.proc.wait(30) == 0, proc.log()
+    line = next(l for l in proc.log().splitlines() if 'backend closed' in l)
+    for name in REHAB4.joint_names:
+        assert f'{name}:SWITCH_ON_DISABLED' in line.split('emulated=')[1], line
+
+
+@pytest.mark.parametrize('can_mode', ['CSP', 'PPM'])
+def test_can_mode_position_drives_start_at_initial_positions_and_take_feed_forward(ros, can_mode):
+    proc, states, diags = start_bridge(ros, mode='can', emulate=True, rate_hz=100.0,
+                                       **{'can.channel': f'h_test_{ros.domain_id}',
+                                          'can.mode': can_mode})
+    np.testing.assert_allclose(positions(states), RAISED, atol=1e-3)   # emulated arm starts there
+    target = np.array(RAISED) + np.array([0.0, 0.02, -0.02, 0.0])
+    push = Streamer(ros, topics.JOINT_COMMAND, REHAB4.joint_names, period_s=0.05,
+                    position=target, velocity=[0.0, 0.1, -0.1, 0.0], effort=[0.0, 1.0, 0.0, 0.0])
+    push.active = True
+    resp = trigger(ros, topics.SRV_ENABLE)
+    assert resp.success, resp.message
+    ros.wait_for(lambda: np.allclose(positions(states), target, atol=1e-3), 30,
+                 f'{can_mode} drives to reach the commanded position')
+    ros.wait_for(lambda: any(s.values.get('accepted', '0') not in ('0', '')
+                             for s in statuses(diags, 'hardware_bridge: command')), 30,
+                 'the command summary')
+    summary = statuses(diags, 'hardware_bridge: command')[-1]
+    assert summary.values['rejected'] == '0', summary.message    # feed-forward is accepted
+    push.active = False
+    proc.send_signal(signal.SIGTERM)
+    proc.expect_exit = True
+    assert proc.proc.wait(30) == 0, proc.log()

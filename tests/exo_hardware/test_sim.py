@@ -111,15 +111,18 @@ def test_hard_stop_clamps_the_joint_and_kills_its_velocity(rehab4):
     assert any(rehab4.joint_names[-1] in s.values.get('at_hard_stop', '') for s in statuses)
 
 
-def test_position_servo_converges_against_gravity(rehab4):
-    sim = enabled(rehab4, np.clip(np.zeros(4), rehab4.lower, rehab4.upper))
+@pytest.mark.parametrize('config', [SimConfig(), SimConfig(coulomb=0.0)], ids=['friction',
+                                                                              'no_coulomb'])
+def test_position_servo_converges_against_gravity(rehab4, config):
+    sim = enabled(rehab4, np.clip(np.zeros(4), rehab4.lower, rehab4.upper), config)
     target = raised_arm(rehab4) + 0.1 * (rehab4.upper - rehab4.lower) * np.array([1, -1, 1, -1])
     sim.write(ActuatorCommand(sim.names, position=target))
     for _ in range(300):
         sim.step(0.01)
     np.testing.assert_allclose(sim.q, target, atol=1e-3)
     np.testing.assert_allclose(sim.v, 0.0, atol=1e-2)
-    np.testing.assert_allclose(sim.read().effort, rehab4.gravity_torque(target), atol=0.5)
+    if config.coulomb == 0.0:      # with stiction the held torque may differ by the friction
+        np.testing.assert_allclose(sim.read().effort, rehab4.gravity_torque(target), atol=0.05)
 
 
 def test_enable_holds_the_position_until_the_first_command(rehab4):
@@ -248,3 +251,44 @@ def test_bad_configuration_is_refused(rehab4):
         SimBackend(rehab4, initial_positions=rehab4.upper + 0.1)
     with pytest.raises(ConfigError, match='damping'):
         SimBackend(rehab4, SimConfig(damping=[0.1, 0.2]))
+
+
+def test_emulator_dynamics_moves_the_arm_as_the_sim_loopback(rehab4):
+    from exo_hardware.sim import emulator_dynamics
+    q0 = raised_arm(rehab4)
+    on = {'value': False}
+    dyn = emulator_dynamics(rehab4, initial_positions=q0, powered=lambda: on['value'],
+                            measured=lambda: q0)
+    ref = enabled(rehab4, q0)
+    effort = np.array([5.0, -3.0, 1.0, 2.0])
+    for _ in range(10):                                  # unpowered: brakes hold
+        pos, vel = dyn(0.01, effort)
+    np.testing.assert_array_equal(pos, q0)
+    np.testing.assert_array_equal(vel, 0.0)
+    on['value'] = True
+    for _ in range(30):
+        pos, vel = dyn(0.01, effort)
+        ref.write(ActuatorCommand(ref.names, effort=effort))
+        ref.step(0.01)
+    np.testing.assert_allclose(pos, ref.q, atol=1e-12)
+    np.testing.assert_allclose(vel, ref.v, atol=1e-12)
+    assert np.linalg.norm(pos - q0) > 0.01
+
+
+def test_emulator_dynamics_for_cables_reports_lengths(cable4):
+    from exo_hardware.sim import emulator_dynamics
+    q0 = raised_arm(cable4)
+    dyn = emulator_dynamics(cable4, initial_positions=q0)
+    pos, vel = dyn(0.0, np.zeros(6))
+    np.testing.assert_allclose(pos, cable4.cable_lengths(q0), atol=1e-12)
+
+
+def test_enable_takes_over_gravity_without_a_sag(rehab4):
+    q0 = raised_arm(rehab4)
+    sim = enabled(rehab4, q0)
+    sag = 0.0
+    for _ in range(100):
+        sim.step(0.005)
+        sag = max(sag, np.abs(sim.q - q0).max())
+    assert sag < 1e-4
+    np.testing.assert_allclose(sim.read().effort, rehab4.gravity_torque(q0), atol=1e-2)

@@ -1,4 +1,4 @@
-"""Command watchdog: trips once after `timeout_s` of silence, with the hold for the last interface."""
+"""Command watchdog: trips once after `timeout_s` of silence, holding per the last interface."""
 from __future__ import annotations
 
 import pytest
@@ -43,3 +43,21 @@ def test_feeding_keeps_it_quiet_and_disarm_forgets():
 def test_timeout_must_be_positive_and_finite(bad):
     with pytest.raises(ValueError):
         CommandWatchdog(bad)
+
+
+@pytest.mark.parametrize('timeout_s,period_s,phase_s', [(0.25, 0.01, 0.0), (0.25, 0.01, 0.0037),
+                                                        (0.1, 0.02, 0.013), (0.3, 0.004, 0.001),
+                                                        (0.05, 0.05, 0.02)])
+def test_checked_every_cycle_it_trips_within_timeout_plus_one_cycle(timeout_s, period_s, phase_s):
+    wd = CommandWatchdog(timeout_s)
+    fed = 5.0 + phase_s
+    wd.feed(fed, 'effort')
+    k = 0
+    while True:
+        now = 5.0 + k * period_s
+        trip = wd.check(now)
+        if trip is not None:
+            break
+        k += 1
+    assert timeout_s < now - fed <= timeout_s + period_s + 1e-12
+    assert trip.silence_s == pytest.approx(now - fed)

@@ -15,7 +15,13 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 
-from exo_msgs_py import qos
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+# Reliable with a deep history: after a VM stall the loop publishes its backlog in a burst, and
+# a keep-last-10 writer (exo_msgs_py.qos.STATE) would overwrite samples the recorder has not
+# acknowledged yet, a loss on the writer side that no recorder can undo.
+QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                 reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 
 
 def main() -> None:
@@ -31,7 +37,7 @@ def main() -> None:
         signal.signal(sig, lambda *_: stop.append(1))
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node(f'bag_test_publisher_{opts.topic}')
-    pub = node.create_publisher(JointState, opts.topic, qos.STATE)
+    pub = node.create_publisher(JointState, opts.topic, QOS)
     sent = 0
     stamps = []
     try:

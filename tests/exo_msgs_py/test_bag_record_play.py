@@ -92,3 +92,49 @@ def test_record_10s_at_500hz_then_play_back_everything_in_order(ros, tmp_path, s
               f'p99 {np.percentile(interval, 99):.3f} ms; drift median {np.median(drift):.3f} '
               f'ms, p99 {np.percentile(drift, 99):.3f} ms; span ratio {span_ratio:.4f}')
         assert 0.5 < span_ratio < 2.0
+
+
+@pytest.mark.ros
+def test_record_all_matches_transient_local_and_sigterm_closes_the_bag(ros, tmp_path):
+    """A latched topic published before the recorder starts is still recorded (transient local
+    subscription), its offered QoS is stored, and SIGTERM leaves a complete bag."""
+    import signal
+    import sqlite3
+
+    from std_msgs.msg import String
+
+    from exo_msgs_py import qos as exo_qos
+    pub = ros.node.create_publisher(String, 'robot_description', exo_qos.DESCRIPTION)
+    pub.publish(String(data='<robot name="x"/>'))
+    bag = tmp_path / 'all'
+    rec = ros.start('exo_msgs_py', 'bag_record', args=('--all', '-o', str(bag), '-s', 'sqlite3'))
+    ros.wait_for(lambda: "Subscribed to topic '/robot_description'" in rec.log(), 30.0,
+                 'the recorder to find /robot_description')
+    def flushed_descriptions() -> int:   # read what the recorder has committed so far
+        try:
+            with sqlite3.connect(f'file:{bag / "all.db3"}?mode=ro', uri=True) as db:
+                return db.execute('SELECT COUNT(*) FROM messages JOIN topics ON topic_id = '
+                                  'topics.id WHERE name = ?', ('/robot_description',)
+                                  ).fetchone()[0]
+        except sqlite3.Error:
+            return 0
+    ros.wait_for(lambda: flushed_descriptions() == 1, 30.0, 'the latched message in the db')
+    rec.send_signal(signal.SIGTERM)
+    ros.wait_for(lambda: rec.returncode is not None, 30.0, 'the recorder to exit')
+    assert rec.returncode == 0, rec.log()
+    info = bag_info(bag)
+    desc = info.topic('/robot_description')
+    assert desc.count == 1 and desc.type == 'std_msgs/msg/String'
+    assert desc.offered_qos_profiles[0].durability.name == 'TRANSIENT_LOCAL'
+    assert '/rosout' in {t.name for t in info.topics}
+
+
+@pytest.mark.ros
+def test_record_with_a_duration_stops_by_itself_with_a_complete_bag(ros, tmp_path):
+    bag = tmp_path / 'timed'
+    rec = ros.start('exo_msgs_py', 'bag_record', args=('joint_states', '-d', '1.0', '-o',
+                                                       str(bag)))
+    ros.wait_for(lambda: rec.returncode is not None, 30.0, 'the recorder to stop')
+    assert rec.returncode == 0, rec.log()
+    info = bag_info(bag)
+    assert info.storage == 'mcap' and info.message_count == 0 and info.topics == ()

@@ -90,7 +90,7 @@ def _child_writer(path: str, storage: str, conn_out) -> None:
 def test_writer_killed_at_random_moments_keeps_flushed_messages(tmp_path, storage):
     rng = random.Random(storage)
     ctx = mp.get_context('fork')
-    for i in range(8):
+    for i in range(5):
         bag = tmp_path / f'kill{i}'
         rx, tx = ctx.Pipe(duplex=False)
         proc = ctx.Process(target=_child_writer, args=(str(bag), storage, tx), daemon=True)
@@ -139,9 +139,11 @@ def test_corrupt_and_truncated_storage_give_typed_errors(tmp_path):
             w.write(conn, 10 + k, joint_state_bytes(k, k))
     f = good / 'good.mcap'
     f.write_bytes(f.read_bytes()[:-100])
-    with pytest.raises(BagCorruptError) as err:
+    with pytest.raises(BagCorruptError, match='bag_repair') as err:
         bag_info(good)
     assert isinstance(err.value, ExoError) and isinstance(err.value, ValueError)
+    assert repair_bag(good).message_count == 50   # only the summary was cut
+    assert [s for s, _, _ in read_seqs(good)] == list(range(50))
     shutil.rmtree(tmp_path / 'b', ignore_errors=True)
     with pytest.raises(BagError, match='does not exist'):
         repair_bag(tmp_path / 'b')

@@ -1,4 +1,4 @@
-"""Activation functions: odd, increasing, the power-sigmoid typo fixed, faster than linear near 0."""
+"""Activation functions: odd, increasing, power-sigmoid typo fixed, steeper than linear at 0."""
 import numpy as np
 import pytest
 

@@ -65,3 +65,12 @@ def test_bad_paths_are_rejected_with_the_field_named():
         WaypointPath([0.0, 1.0], [[0, 0, 0], [np.nan, 0, 0]])
     with pytest.raises(PlannerInputError, match='p1'):
         LinePath([0, 0, 0], [0, 0], 1.0)
+
+
+def test_waypoint_path_from_message_arrays_uses_the_stamps_as_times():
+    from exo_msgs_py.conversions import arrays_to_path, path_to_arrays
+    pts = np.array([[0.0, 0.0, 0.0], [0.1, 0.0, 0.0], [0.1, 0.1, 0.0]])
+    msg = arrays_to_path([0.0, 0.25, 1.0], pts, stamp_ns=7_000_000_000)
+    path = WaypointPath.from_path_arrays(path_to_arrays(msg))
+    np.testing.assert_allclose(path.times_s, [0.0, 0.25, 1.0])
+    np.testing.assert_allclose(path.position(0.25), pts[1], atol=1e-15)

@@ -30,7 +30,8 @@ def test_minimum_norm_solution_is_orthogonal_to_the_nullspace():
 
 
 def test_derivatives_of_the_evaluated_polynomial_match_finite_differences():
-    a, _, _ = poly_coefficients(QI, QF, np.zeros(4), np.zeros(4), 0.0, 2.0, np.array([1, -2, 3, 0.]))
+    k = np.array([1.0, -2.0, 3.0, 0.0])
+    a, _, _ = poly_coefficients(QI, QF, np.zeros(4), np.zeros(4), 0.0, 2.0, k)
     t = np.linspace(0.1, 1.9, 50)
     h = 1e-6
     q, qd, qdd = poly_evaluate(a, t)
@@ -87,3 +88,57 @@ def test_bad_polynomial_input_is_rejected():
         plan_poly_nullspace(QI, QF, -1.0, _speed_cap())
     with pytest.raises(PlannerInputError, match='joint limits'):
         plan_poly_nullspace(QI, QF, 1.0, _speed_cap(), lower=np.zeros(4), upper=np.ones(4))
+
+
+X_I = [-0.4731, -0.1698, 0.2536]    # paper 002, Sec. V
+X_F = [-0.4321, -0.2044, 0.3156]
+
+
+def test_cable4_paper_pair_chosen_k_is_no_worse_than_zero_and_feasible():
+    exo_description = pytest.importorskip('exo_description')
+    feasibility = pytest.importorskip('exo_controller.feasibility')
+    robot = exo_description.load_robot('cable4')
+    feasible = feasibility.TensionFeasibility(robot)
+    q_i = robot.inverse_kinematics(X_I)
+    q_f = robot.inverse_kinematics(X_F, q_seed=q_i)
+    res = plan_poly_nullspace(q_i, q_f, 2.0, feasible, samples=200, lower=robot.lower,
+                              upper=robot.upper, max_evaluations=60)
+    print(f'\ncable4 paper pair: infeasible samples k=0 {res.count_at_zero}, chosen '
+          f'{res.infeasible_count} (k={np.round(res.k, 3)}); margin k=0 '
+          f'{res.margin_at_zero:.3f} N, chosen {res.margin:.3f} N; {res.evaluations} evaluations')
+    assert res.infeasible_count <= res.count_at_zero
+    recount = sum(not feasible(q, qd, qdd)[0]
+                  for q, qd, qdd in zip(res.positions, res.velocities, res.accelerations))
+    assert recount == res.infeasible_count
+    rest = np.zeros(4)
+    static = [feasible(q, rest, rest) for q in (q_i, q_f)]
+    if not all(ok for ok, _ in static):
+        pytest.xfail(f'the end points themselves cannot be held statically with the current '
+                     f'cable4 geometry (margins {static[0][1]:.2f} N, {static[1][1]:.2f} N), so '
+                     'no k can make the pair feasible')
+    assert res.infeasible_count == 0
+
+
+def test_batched_feasibility_gives_the_same_plan_as_one_call_per_sample():
+    """A callable with `.batch` is evaluated in one call per candidate; the choice is unchanged."""
+    class Batched:
+        def __init__(self, single):
+            self.single = single
+            self.batches = 0
+
+        def __call__(self, q, qd, qdd):
+            return self.single(q, qd, qdd)
+
+        def batch(self, qs, qds, qdds):
+            self.batches += 1
+            out = [self.single(a, b, c) for a, b, c in zip(qs, qds, qdds)]
+            return np.array([o[0] for o in out]), np.array([o[1] for o in out])
+
+    single = _speed_cap()
+    batched = Batched(single)
+    one = plan_poly_nullspace(QI, QF, 3.0, single, samples=200, max_evaluations=150)
+    many = plan_poly_nullspace(QI, QF, 3.0, batched, samples=200, max_evaluations=150)
+    assert batched.batches > 0
+    np.testing.assert_array_equal(one.k, many.k)
+    assert one.infeasible_count == many.infeasible_count
+    assert one.margin == pytest.approx(many.margin)

@@ -58,3 +58,38 @@ def test_bad_sndf_input_is_rejected():
         sndf_joint([0.0, np.nan], [1.0, 1.0], 1.0)
     with pytest.raises(PlannerInputError, match='joint limits'):
         sndf_joint([0.0], [2.0], 1.0, lower=np.array([-1.0]), upper=np.array([1.0]))
+
+
+PAPER_X_D = np.array([0.4989, 0.0887, -0.3229])   # paper 001, Sec. 4.1 (4 decimals)
+
+
+def test_rehab4_joint_sndf_from_paper_q0_to_q_inf_arrives_at_x_d():
+    exo_description = pytest.importorskip('exo_description')
+    robot = exo_description.load_robot('rehab4')
+    t, q, qd, qdd = sndf_joint(Q0, QF, 3.0, rate_hz=1000.0, lower=robot.lower, upper=robot.upper)
+    x_end = robot.end_point(q[-1])
+    np.testing.assert_allclose(x_end, robot.end_point(QF), atol=1e-12)
+    np.testing.assert_allclose(x_end, PAPER_X_D, atol=1e-6 + 1.5e-4)   # paper rounds x_d
+    np.testing.assert_allclose(robot.end_point(q[0]), [0.4473, -0.2968, 0.1713], atol=1e-4)
+    ends = np.array([robot.end_point(qk) for qk in q[::100]])
+    assert np.all(np.isfinite(ends))
+
+
+def test_rehab4_cartesian_sndf_arrives_at_the_paper_x_d_within_1e_6_m():
+    exo_description = pytest.importorskip('exo_description')
+    from exo_planner.zd import ZDOptions, sndf_cartesian
+    robot = exo_description.load_robot('rehab4')
+    plan = sndf_cartesian(robot, Q0, PAPER_X_D, 3.0,
+                          ZDOptions(pe_constraint=False, rate_hz=200.0, substeps=5))
+    assert plan.ok, plan.message
+    assert np.linalg.norm(plan.end_points[-1] - PAPER_X_D) <= 1e-6
+    assert np.linalg.norm(robot.end_point(plan.positions[-1]) - PAPER_X_D) <= 1e-6
+    # straight line with a bell-shaped speed peaking at mid-time
+    speed = np.linalg.norm(np.gradient(plan.end_points, plan.times_s, axis=0), axis=1)
+    assert abs(plan.times_s[np.argmax(speed)] - 1.5) < 0.02
+    d = PAPER_X_D - plan.end_points[0]
+    rel = plan.end_points - plan.end_points[0]
+    off_line = np.linalg.norm(np.cross(rel, d), axis=1) / np.linalg.norm(d)
+    assert off_line.max() < 1e-6
+    assert np.all(plan.positions >= robot.lower - 1e-9)
+    assert np.all(plan.positions <= robot.upper + 1e-9)

@@ -6,7 +6,7 @@ from exo_planner.errors import PlannerInputError
 from exo_planner.metrics import pevi
 from exo_planner.paths import CirclePath
 from exo_planner.plan import PlanStatus
-from exo_planner.zd import ZDOptions, ZeroingDynamics, bounded_min_norm
+from exo_planner.zd import ZDOptions, ZeroingDynamics, bounded_min_norm, min_norm
 
 exo_description = pytest.importorskip('exo_description')
 
@@ -52,6 +52,18 @@ def test_bounded_min_norm_is_the_pseudo_inverse_solution_when_no_bound_binds():
     x, met = bounded_min_norm(A, b, np.full(6, -1e3), np.full(6, 1e3))
     assert met
     np.testing.assert_allclose(x, np.linalg.pinv(A) @ b, atol=1e-12)
+
+
+def test_min_norm_matches_the_pseudo_inverse_also_for_rank_deficient_rows():
+    rng = np.random.default_rng(5)
+    A = rng.normal(size=(4, 6))
+    A[3] = A[0] + A[1]                      # rank 3, e.g. a PE gradient in the span of J
+    b = rng.normal(size=4)
+    np.testing.assert_allclose(min_norm(A, b), np.linalg.pinv(A) @ b, atol=1e-10)
+    b = A @ rng.normal(size=6)              # consistent right-hand side
+    x = min_norm(A, b)
+    np.testing.assert_allclose(A @ x, b, atol=1e-10)
+    np.testing.assert_allclose(x, np.linalg.pinv(A) @ b, atol=1e-10)
 
 
 def test_bounded_min_norm_keeps_the_bounds_and_meets_the_rows_with_the_spare_joints():
@@ -102,7 +114,7 @@ def _random_starts(robot, zd, plane, count, seed=2024):
 
 @pytest.mark.parametrize('plane', ['xy', 'xz'])
 def test_pevi_with_the_potential_energy_row_is_at_least_99_9_percent_lower(robot, zd, plane):
-    fast = zd.with_options(rate_hz=100.0, substeps=1, pe_constraint=True)  # RK4 at 100 Hz
+    fast = zd.with_options(rate_hz=50.0, substeps=1, pe_constraint=True)  # RK4 at 50 Hz
     path = CirclePath.through(fast.end_point(THETA0), 0.10, plane, 10.0, duration_s=10.0)
     first = [fast.with_options(pe_constraint=pe).plan(THETA0, path) for pe in (True, False)]
     runs = [(THETA0, first)] + _random_starts(robot, fast, plane, 7)
@@ -110,6 +122,7 @@ def test_pevi_with_the_potential_energy_row_is_at_least_99_9_percent_lower(robot
                         for _, p in runs])
     without = np.array([pevi(p[1].times_s, [fast.potential_energy(q) for q in p[1].positions])
                         for _, p in runs])
+    np.testing.assert_allclose(with_pe, [p[0].metrics['pevi_js'] for _, p in runs], atol=1e-12)
     for _, (a, b) in runs:
         assert a.status is PlanStatus.OK and b.status is PlanStatus.OK
         assert a.metrics['max_tracking_error_after_1s_m'] < 1e-5
@@ -118,7 +131,7 @@ def test_pevi_with_the_potential_energy_row_is_at_least_99_9_percent_lower(robot
     print(f'\nPEVI [J s], {plane.upper()} plane, 8 starts: without PE row '
           f'{without.mean():.3f} +- {without.std():.3f} (paper {p_wo} +- {p_wo_sd}); with PE row '
           f'{with_pe.mean():.3e} +- {with_pe.std():.1e} (paper {p_w} +- {p_w_sd}); '
-          f'reduction {100 * reduction:.4f} % (paper '
+          f'reduction {100 * reduction:.6f} % (paper '
           f'{100 * (1 - p_w / p_wo):.2f} %)')
     assert without.min() > 0.01
     assert reduction >= 0.999
@@ -140,8 +153,7 @@ def test_power_sigmoid_and_sinh_reach_1e_6_m_sooner_than_linear(zd):
 
 
 def test_joint_limits_hold_and_a_path_that_needs_more_range_is_reported_limited(robot, zd):
-    tight = zd.with_options(rate_hz=100.0, substeps=1)
-    tight.lower, tight.upper = THETA0 - 0.1, THETA0 + 0.1
+    tight = zd.with_options(rate_hz=100.0, substeps=1).with_limits(THETA0 - 0.1, THETA0 + 0.1)
     path = CirclePath.through(tight.end_point(THETA0), 0.10, 'xy', 10.0, duration_s=10.0)
     plan = tight.plan(THETA0, path)
     assert plan.status is PlanStatus.LIMITED
@@ -157,9 +169,9 @@ def test_a_limit_that_binds_is_held_and_the_redundancy_still_tracks_the_path(rob
     free = base.plan(THETA0, path)
     travel = free.positions.max(axis=0) - THETA0
     j = int(np.argmax(travel))
-    limited = base.with_options()
-    limited.upper = robot.upper.copy()
-    limited.upper[j] = THETA0[j] + 0.5 * travel[j]
+    upper = robot.upper.copy()
+    upper[j] = THETA0[j] + 0.5 * travel[j]
+    limited = base.with_limits(upper=upper)
     plan = limited.plan(THETA0, path)
     assert plan.status in (PlanStatus.OK, PlanStatus.PE_RELAXED), plan.message
     assert plan.positions[:, j].max() <= limited.upper[j] + 1e-12

@@ -152,7 +152,8 @@ class CableAllocatorNode(Node):
                     raise MessageError('header.stamp', f'command is {age * 1e-9:.3f} s old, '
                                        f'older than input_timeout_s={self.timeout_ns * 1e-9} s')
                 if age < -self.timeout_ns:
-                    raise MessageError('header.stamp', f'command is {-age * 1e-9:.3f} s in the future')
+                    raise MessageError('header.stamp',
+                                       f'command is {-age * 1e-9:.3f} s in the future')
             if self._state_ns is None or now - self._state_ns > self.timeout_ns:
                 raise MessageError('joint_states', 'no fresh joint state; cannot allocate')
             result = self.allocator.allocate(self._q, arrays.effort, qd=self._qd)

@@ -11,10 +11,8 @@ trajectory header stamps are ROS time and are mapped onto it at receipt.
 from __future__ import annotations
 
 import time
-from pathlib import Path
 
 import rclpy
-import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped
 from rcl_interfaces.msg import ParameterDescriptor
@@ -29,12 +27,9 @@ from exo_msgs_py.conversions import (Level, Status, arrays_to_joint_state, joint
                                      trajectory_to_arrays)
 from exo_msgs_py.errors import ExoError
 
-from exo_controller.errors import ControllerError
 from exo_controller.joint_control import (PARAMETERS, GoalInput, JointControlLoop, LoopParams,
-                                          RejectedInput, StateInput, TrajectoryInput)
-from exo_controller.reference import JointTrajectoryReference
-
-PACKAGE = 'exo_controller'
+                                          RejectedInput, StateInput, TrajectoryInput,
+                                          load_defaults)
 
 # parameter -> description (every parameter of the node, declared in one place)
 DESCRIPTIONS = {
@@ -47,8 +42,12 @@ DESCRIPTIONS = {
     'vsdh.stiffness': 'VSDH stiffness K: 3 values Cartesian [N/m] or one per joint (joint side)',
     'vsdh.lambda_mode': 'VSDH plane term: constraint (default), penalty, constant, none (Eq. 51)',
     'vsdh.lambda_gain': 'lambda_d for lambda_mode constant or penalty (paper 001: 50)',
-    'vsdh.plane_omega': 'constraint mode: natural frequency of the plane-distance decay [rad/s]',
+    'vsdh.plane_omega': 'constraint mode: natural frequency of the plane-distance decay [rad/s] '
+                        '(0 = 0.3 * rate_hz)',
     'vsdh.plane_zeta': 'constraint mode: damping ratio of the plane-distance decay',
+    'vsdh.spring_saturation': 'the spring acts on dx clipped to this length [m] (0 = off)',
+    'vsdh.posture_gain': 'null-space joint spring toward the middle of the joint ranges, per '
+                         'joint [N m/rad] (0 = off, Eq. 19 as printed)',
     'hold.kp': 'safe law: position gains per joint holding the latched position [N m/rad]',
     'hold.kd': 'safe law: damping per joint [N m s/rad]',
     'htf_steps': 'HTF ramp length N in cycles (paper 001 Eq. 9: 2, 4, 6, 8, 10; 0 = off)',
@@ -66,35 +65,6 @@ DESCRIPTIONS = {
                          'is held)',
     'stream_rate_hz': 'law position: set-point rate to the drives [Hz] (paper 000: 20)',
 }
-
-
-def config_dir() -> Path:
-    """This package's config folder: the source tree, else the installed share folder."""
-    here = Path(__file__).resolve().parent.parent.parent / 'config'
-    if here.is_dir():
-        return here
-    from ament_index_python.packages import get_package_share_directory
-    return Path(get_package_share_directory(PACKAGE)) / 'config'
-
-
-def load_defaults(robot: str) -> dict:
-    """Flat {dotted name: value} from config/joint_controller_<robot>.yaml ({} if none)."""
-    path = config_dir() / f'joint_controller_{robot}.yaml'
-    if not path.is_file():
-        return {}
-    doc = yaml.safe_load(path.read_text()) or {}
-    params = next(iter(doc.values())).get('ros__parameters', {}) if doc else {}
-    flat = {}
-
-    def walk(prefix, node):
-        for k, v in node.items():
-            name = f'{prefix}{k}'
-            if isinstance(v, dict):
-                walk(name + '.', v)
-            else:
-                flat[name] = v
-    walk('', params)
-    return flat
 
 
 class JointController(Node):
@@ -157,14 +127,13 @@ class JointController(Node):
         now = time.monotonic()
         try:
             arr = trajectory_to_arrays(msg, self.names)
-            traj = JointTrajectoryReference.from_arrays(arr)
+            ref = TrajectoryInput.from_arrays(
+                arr, now, clock_offset_s=now - self.get_clock().now().nanoseconds * 1e-9)
         except ExoError as err:
             self._reject('reference', err)
             return
-        start = now
-        if arr.stamp_ns != 0:
-            start = now - (self.get_clock().now().nanoseconds - arr.stamp_ns) * 1e-9
-        self.loop.set_reference(TrajectoryInput(traj, start, now))
+        self.loop.set_reference(ref)
+        traj = ref.trajectory
         if self.loop.reference_error:
             self.get_logger().error(self.loop.reference_error, throttle_duration_sec=2.0)
         else:
@@ -207,8 +176,11 @@ class JointController(Node):
         if head.level == level and head.message == message and now - last_s < self._diag_period_s:
             return
         if head.level >= Level.WARN and head.message != message:
-            log = self.get_logger().error if head.level >= Level.ERROR else self.get_logger().warn
-            log(head.message, throttle_duration_sec=1.0)
+            # one call site per severity: rclpy refuses a severity change at a throttled site
+            if head.level >= Level.ERROR:
+                self.get_logger().error(head.message, throttle_duration_sec=1.0)
+            else:
+                self.get_logger().warning(head.message, throttle_duration_sec=1.0)
         self._last_diag = (head.level, head.message, now)
         statuses = [Status(s.name, s.level, s.message, self.robot.name, s.values) for s in statuses]
         self.diag_pub.publish(statuses_to_diagnostic_array(statuses, stamp_ns))
@@ -222,6 +194,9 @@ def main(args=None) -> None:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except ExoError as err:         # bad parameters at start: a clear reason, exit code 2
+        rclpy.logging.get_logger('joint_controller').fatal(f'cannot start: {err}')
+        raise SystemExit(2) from None
     finally:
         if node is not None:
             node.destroy_node()

@@ -3,9 +3,10 @@
 Publishes the robot's URDF once (std_msgs/String, transient local, so late subscribers get it)
 and, for every `joint_states` message (at most `marker_rate_hz`), a visualization_msgs/MarkerArray
 on `robot_markers`: the link chain (joint origins to the end point), the joints, and for
-cable-driven robots each cable from its motor through its eyelets to its anchor. The last markers
-are republished every `republish_period_s` (from q = 0 until a joint state arrives), so a viewer
-that starts later still sees the arm.
+cable-driven robots each cable from its motor through its eyelets to its anchor. The markers of
+the latest joint state are republished every `republish_period_s` (q = 0 until one arrives), so
+a viewer that starts later still sees the arm. Malformed joint states are logged (throttled) and
+reported on `diagnostics` (at most twice a second), never fatal.
 """
 from __future__ import annotations
 
@@ -100,6 +101,7 @@ class DescriptionPublisher(Node):
                                  qos.STATE)
         self.description_pub.publish(String(data=self.robot.urdf_xml))
         self.last_markers_s = -float('inf')
+        self.last_diag_s = -float('inf')
         self.q = np.clip(np.zeros(self.robot.nq), self.robot.lower, self.robot.upper)
         self.publish_markers(self.q)
         if republish_s > 0:
@@ -113,20 +115,22 @@ class DescriptionPublisher(Node):
         self.last_markers_s = time.monotonic()
 
     def on_joint_states(self, msg: JointState) -> None:
-        if time.monotonic() - self.last_markers_s < self.min_period_s:
-            return
         try:
             state = joint_state_to_arrays(msg, self.robot.joint_names)
-            q = self.robot.check_q(state.position, 'joint_states.position')
-            self.publish_markers(q)
-            self.q = q
+            self.q = self.robot.check_q(state.position, 'joint_states.position')
         except (MessageError, ModelError) as err:
             self.get_logger().error(f'rejected joint_states: {err}', throttle_duration_sec=2.0)
-            status = Status(name='description_publisher', level=Level.ERROR,
-                            message=f'rejected joint_states: {err}',
-                            hardware_id=self.robot.name)
-            stamp_ns = self.get_clock().now().nanoseconds
-            self.diag_pub.publish(statuses_to_diagnostic_array([status], stamp_ns))
+            now_s = time.monotonic()
+            if now_s - self.last_diag_s >= 0.5:
+                self.last_diag_s = now_s
+                status = Status(name='description_publisher', level=Level.ERROR,
+                                message=f'rejected joint_states: {err}',
+                                hardware_id=self.robot.name)
+                stamp_ns = self.get_clock().now().nanoseconds
+                self.diag_pub.publish(statuses_to_diagnostic_array([status], stamp_ns))
+            return
+        if time.monotonic() - self.last_markers_s >= self.min_period_s:
+            self.publish_markers(self.q)
 
 
 def main(args=None) -> None:
@@ -137,6 +141,9 @@ def main(args=None) -> None:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except ModelError as err:
+        rclpy.logging.get_logger('description_publisher').fatal(f'cannot load the robot: {err}')
+        raise SystemExit(1) from err
     finally:
         if node is not None:
             node.destroy_node()

@@ -1,4 +1,4 @@
-"""hardware_bridge: joint/cable commands in, measured states out, over a sim loopback or CAN drives.
+"""hardware_bridge: joint/cable commands in, measured states out; sim loopback or CAN drives.
 
 Starts DISABLED: nothing moves until the `hardware_bridge/enable` service is called. Every
 command is validated (`exo_hardware.commands`) and a rejected one never reaches the backend;
@@ -8,8 +8,25 @@ destruction close the backend (CAN: every drive to Switch on disabled, bus relea
 
 Defaults of the robot-dependent parameters come from `config/hardware_bridge_<robot>.yaml`;
 parameters given on the command line or in a params file win.
+
+A cable-driven robot takes `cable_command` (tension per cable) and publishes `cable_states`;
+its `joint_states` come from the sim (mode sim), or in mode can from the emulated arm when
+`emulate` is true (a real cable4 has no joint encoders in the drive table, so mode can on real
+hardware publishes cable_states only). With `emulate` and every drive in CST, the emulated
+drives are coupled to the sim's arm (`sim.emulator_dynamics`), so torque moves it as the sim
+loopback would. With `emulate`, the emulated arm starts at `initial_positions` (the emulated
+drives as if homed there); real drives report their own encoder positions and the parameter is
+ignored.
+
+Commands: the first filled field of position, velocity, effort is the interface, the others are
+feed-forward (`exo_hardware.commands`); e.g. EPOS4s in PPM or CSP take position + velocity.
+`joint_states` / `cable_states` are stamped with the instant of the measurement (CAN: when the
+TPDOs arrived), not of the publish.
 """
 from __future__ import annotations
+
+import collections
+import dataclasses
 
 import math
 import sys
@@ -22,9 +39,11 @@ import rclpy
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 from exo_msgs_py import qos, topics
+from exo_msgs_py.errors import ExoError
 from exo_msgs_py.conversions import Level, Status, arrays_to_joint_state, \
     statuses_to_diagnostic_array
 from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.exceptions import InvalidParameterTypeException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -39,6 +58,7 @@ from exo_hardware.watchdog import CommandWatchdog
 PACKAGE = 'exo_hardware'
 _REJECTION_SHOWN_S = 2.0
 _MIN_DIAG_GAP_S = 0.05
+_MAX_SAMPLE_AGE_S = 0.5
 
 
 def config_dir() -> Path:
@@ -79,15 +99,23 @@ def robot_defaults(robot: str) -> dict:
 PARAMETERS = {
     'mode': ('sim', "backend: 'sim' (physics loopback) or 'can' (EPOS4 drives over CANopen)"),
     'rate_hz': (100.0, 'bridge cycle rate [Hz]: supervision, SYNC (can), joint_states'),
-    'command_timeout': (0.25, 'no valid command for this long [s] -> hold (quick stop in torque mode)'),
-    'can.interface': ('virtual', "python-can interface: 'socketcan' for a real bus, 'virtual' here"),
+    'command_timeout': (0.25, 'no valid command for this long [s] -> hold '
+                               '(quick stop in torque mode)'),
+    'can.interface': ('virtual', "python-can interface: 'socketcan' for a real bus, "
+                                 "'virtual' here"),
     'can.channel': ('exo_can0', "CAN channel, e.g. 'can0'"),
     'can.bitrate': (1000000, 'CAN bitrate [bit/s]'),
     'can.heartbeat_ms': (100, 'heartbeat period [ms] of the drives and the master'),
-    'emulate': (False, 'run emulated EPOS4 drives in this process (only with can.interface virtual)'),
+    'can.mode': ('', "operation mode of every drive (PPM, CSP, CSV, CST); '' = the drive table's"),
+    'emulate': (False, 'run emulated EPOS4 drives in this process '
+                       '(only with can.interface virtual)'),
     'drive_table': ('', "drive table YAML; '' = config/epos4_<robot>.yaml of this package"),
     'initial_positions': (Parameter.Type.DOUBLE_ARRAY,
-                          'sim: joint positions [rad] at start (URDF order); empty = zeros clipped'),
+                          'joint positions [rad] at start (URDF order) of the sim arm (mode '
+                          'sim) or of the emulated arm (mode can, emulate true: the emulated '
+                          'drives start there as if homed there); empty = zeros clipped into '
+                          'the limits. Ignored with real drives (emulate false): their '
+                          'encoders say where the arm is'),
     'sim.physics_hz': (2000.0, 'sim: integration rate [Hz], >= 1000'),
     'sim.damping': (0.5, 'sim: viscous joint damping [N m s/rad]'),
     'sim.coulomb': (0.1, 'sim: Coulomb joint friction [N m]'),
@@ -112,6 +140,7 @@ class HardwareBridge(Node):
             raise
 
     def _setup(self, backend: Optional[Backend]) -> None:
+        self._emulated_arm_sim = None
         self._declare_parameters()
         p = self._params
         from exo_description import load_robot
@@ -142,9 +171,11 @@ class HardwareBridge(Node):
             self.create_service(Trigger, '~/' + srv.split('/', 1)[1], handler)
 
         self._last_rejection: Optional[tuple] = None
+        self._command_ages_s: collections.deque = collections.deque(maxlen=200)
+        self._ignored_s: Optional[float] = None
         self._last_trip: Optional[tuple] = None
         self._last_cmd: Optional[ActuatorCommand] = None
-        self._backend_statuses: list = []
+        self._backend_statuses: dict = {}      # latest per name, for the summary
         self._events: list = []
         self._last_diag_s = -math.inf
         self._last_event_diag_s = -math.inf
@@ -180,7 +211,10 @@ class HardwareBridge(Node):
             numeric = isinstance(PARAMETERS[name][0], float)
             desc = ParameterDescriptor(description=description, read_only=True,
                                        dynamic_typing=numeric)
-            value = self.declare_parameter(name, default, desc).value
+            try:
+                value = self.declare_parameter(name, default, desc).value
+            except InvalidParameterTypeException as err:
+                raise ConfigError(f'parameter {name}: {err}') from None
             if numeric:
                 try:
                     value = float(value)
@@ -217,30 +251,88 @@ class HardwareBridge(Node):
                             profile_acceleration=p['sim.profile_acceleration'])
             return SimBackend(self.robot, cfg, initial_positions=list(p['initial_positions']))
         from exo_hardware.can_backend import CanBackend
-        table = p['drive_table'] or str(config_dir() / f'epos4_{self.robot.name}.yaml')
-        kwargs = dict(drive_table=table, interface=p['can.interface'], channel=p['can.channel'],
-                      bitrate=int(p['can.bitrate']), cycle_hz=float(p['rate_hz']),
-                      heartbeat_ms=int(p['can.heartbeat_ms']), emulate=bool(p['emulate']))
-        extra = self._can_backend_extras(CanBackend)
-        return CanBackend(**kwargs, **extra)
+        from exo_hardware.epos4 import OperationMode, load_drive_table
+        drives = load_drive_table(p['drive_table'] or self.robot.name)
+        if p['can.mode']:
+            try:
+                mode = OperationMode[str(p['can.mode']).upper()]
+            except KeyError:
+                raise ConfigError(f"can.mode={p['can.mode']!r} must be one of "
+                                  f"{[m.name for m in OperationMode]} or ''") from None
+            drives = [dataclasses.replace(d, mode=mode) for d in drives]
+        # The CAN cycle thread shares the GIL with the executor and canopen's receive thread:
+        # a 1 ms hand-over interval (default 5 ms) keeps SYNC, heartbeats and TPDO handling
+        # on time, so supervision does not see this process's own scheduling as lost drives.
+        sys.setswitchinterval(0.001)
+        options: dict = {}
+        if p['emulate']:
+            emulator = {}
+            q0 = self._initial_joint_positions()
+            if q0 is not None and [d.name for d in drives] == list(self.robot.joint_names):
+                emulator['initial_positions'] = list(q0)
+            if all(d.mode == OperationMode.CST for d in drives):
+                emulator['dynamics'] = self._emulated_arm()
+            options['emulator_options'] = emulator
+        elif len(p['initial_positions']):
+            self.get_logger().info('initial_positions ignored: real drives (emulate false) '
+                                   'report where the arm is')
+        return CanBackend(drives, interface=p['can.interface'], channel=p['can.channel'],
+                          bitrate=int(p['can.bitrate']), cycle_hz=float(p['rate_hz']),
+                          heartbeat_ms=int(p['can.heartbeat_ms']), emulate=bool(p['emulate']),
+                          **options)
 
-    def _can_backend_extras(self, cls) -> dict:
-        """Optional CanBackend arguments this bridge can supply (robot, initial positions)."""
-        import inspect
-        try:
-            sig = inspect.signature(cls)
-        except (TypeError, ValueError):
-            return {}
-        extra = {}
-        if 'robot' in sig.parameters:
-            extra['robot'] = self.robot
-        if 'initial_positions' in sig.parameters and len(self._params['initial_positions']):
-            extra['initial_positions'] = list(self._params['initial_positions'])
-        return extra
+    def _initial_joint_positions(self) -> Optional[np.ndarray]:
+        """`initial_positions` checked against the robot (length, finite, limits), or None."""
+        values = list(self._params['initial_positions'])
+        if not values:
+            return None
+        q0 = np.asarray(self.robot.check_q(values, field='initial_positions'), dtype=float)
+        lower, upper = np.asarray(self.robot.lower), np.asarray(self.robot.upper)
+        out = np.flatnonzero((q0 < lower) | (q0 > upper))
+        if out.size:
+            i = int(out[0])
+            raise ConfigError(f'initial_positions[{i}]={q0[i]} is outside [{lower[i]}, '
+                              f'{upper[i]}] ({self.robot.joint_names[i]})')
+        return q0
+
+    def _emulated_arm(self):
+        """Couple emulated CST drives to the sim's arm (brakes on unless all are powered)."""
+        from exo_hardware.cia402 import State
+        from exo_hardware.sim import SimConfig, emulator_dynamics
+        p = self._params
+        powered_states = (State.OPERATION_ENABLED,)
+        self_moving = (State.QUICK_STOP_ACTIVE, State.FAULT_REACTION_ACTIVE)
+
+        def emulated():
+            backend = self.backend
+            return getattr(backend, 'emulator', None) if backend is not None else None
+
+        def powered() -> bool:
+            em = emulated()
+            return em is not None and all(e.state in powered_states for e in em.drives)
+
+        def measured():
+            # the emulated drives move by themselves only while stopping (quick stop, fault
+            # reaction); then they are the truth, otherwise the sim's held posture is
+            em = emulated()
+            if em is None or not any(e.state in self_moving for e in em.drives):
+                return None
+            return np.array([e.position for e in em.drives])
+
+        cfg = SimConfig(physics_hz=p['sim.physics_hz'], damping=p['sim.damping'],
+                        coulomb=p['sim.coulomb'], servo_hz=p['sim.servo_hz'],
+                        profile_acceleration=p['sim.profile_acceleration'])
+        dynamics = emulator_dynamics(self.robot, cfg, list(p['initial_positions']) or None,
+                                     powered=powered, measured=measured)
+        self._emulated_arm_sim = dynamics.sim
+        return dynamics
 
     # -- commands ----------------------------------------------------------------------------
     def _on_command(self, msg: JointState) -> None:
         now = time.monotonic()
+        sent_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        if sent_ns:
+            self._command_ages_s.append((self.get_clock().now().nanoseconds - sent_ns) * 1e-9)
         try:
             cmd = self.gate.submit(msg.name, msg.position, msg.velocity, msg.effort)
         except CommandError as err:
@@ -251,6 +343,7 @@ class HardwareBridge(Node):
             self.get_logger().error(f'backend write failed: {err}', throttle_duration_sec=1.0)
             return
         if cmd is None:
+            self._ignored_s = now
             return
         self._last_cmd = cmd
         self.watchdog.feed(now, cmd.interface)
@@ -264,6 +357,9 @@ class HardwareBridge(Node):
         g = self.gate
         values = {'topic': self._cmd_topic, 'accepted': g.accepted, 'rejected': g.rejected,
                   'ignored_not_enabled': g.ignored}
+        if self._command_ages_s:     # header stamp -> callback, last 200 commands
+            ages = np.asarray(self._command_ages_s) * 1e3
+            values.update(age_median_ms=f'{np.median(ages):.1f}', age_max_ms=f'{ages.max():.1f}')
         if self._last_rejection is not None:
             t, err = self._last_rejection
             values.update(field=err.field, bound=err.bound or '', problem=err.problem)
@@ -282,10 +378,18 @@ class HardwareBridge(Node):
         self._cycles += 1
         self._window_cycles += 1
         try:
-            self._backend_statuses = list(self.backend.poll(now))
+            polled = list(self.backend.poll(now))
         except HardwareError as err:
-            self._backend_statuses = [Status(self._diag_name('backend'), Level.ERROR, str(err))]
+            polled = [Status('backend', Level.ERROR, f'poll failed: {err}')]
             self.get_logger().error(f'backend poll: {err}', throttle_duration_sec=1.0)
+        for st in polled:
+            st = Status(self._diag_name(st.name), st.level, st.message, st.hardware_id,
+                        st.values)
+            prev = self._backend_statuses.get(st.name)
+            self._backend_statuses[st.name] = st
+            if st.level >= Level.WARN and (prev is None or (prev.level, prev.message)
+                                           != (st.level, st.message)):
+                self._event(st)        # faults, EMCY, lost drives: published at once
         state = self.backend.state
         if state is not self._last_state:
             self.get_logger().info(f'state {self._last_state.name} -> {state.name}')
@@ -316,7 +420,12 @@ class HardwareBridge(Node):
                 self.backend.quick_stop()
         except HardwareError as err:
             self.get_logger().error(f'watchdog hold failed: {err}; quick stop')
-            self.backend.quick_stop()
+            try:
+                self.backend.quick_stop()
+            except HardwareError as err2:
+                self.get_logger().error(f'watchdog quick stop failed: {err2}')
+                self._event(Status(self._diag_name('watchdog'), Level.ERROR,
+                                   f'hold failed: {err}; quick stop failed: {err2}'))
         self._last_trip = (now, trip)
         self.get_logger().warn(
             f'command watchdog: no valid command for {trip.silence_s:.3f} s '
@@ -348,10 +457,8 @@ class HardwareBridge(Node):
         return Status(self._diag_name('bridge'), level, state.name.lower(), values=values)
 
     def _all_statuses(self, now: float) -> list:
-        backend = [Status(self._diag_name(s.name), s.level, s.message, s.hardware_id, s.values)
-                   for s in self._backend_statuses]
         return [self._bridge_status(now), self._command_status(now),
-                self._watchdog_status(now)] + backend
+                self._watchdog_status(now)] + list(self._backend_statuses.values())
 
     def _event(self, status: Status) -> None:
         """Publish an event status now (at most every _MIN_DIAG_GAP_S, else with the next one)."""
@@ -374,15 +481,29 @@ class HardwareBridge(Node):
             self.get_logger().error(f'diagnostics: {err}', throttle_duration_sec=5.0)
 
     def _publish_states(self) -> None:
-        stamp = self.get_clock().now().nanoseconds
+        now_ns = self.get_clock().now().nanoseconds
+        now_s = time.monotonic()
+
+        def stamp(sample) -> int:
+            # the instant of the measurement (CAN: the TPDOs' arrival), not of this publish:
+            # a late executor must not make old feedback look new
+            age_s = now_s - sample.stamp_s
+            return now_ns - int(age_s * 1e9) if 0.0 <= age_s <= _MAX_SAMPLE_AGE_S else now_ns
+
         joints = self.backend.read_joints()
+        if joints is not None and tuple(joints.names) != tuple(self.robot.joint_names):
+            joints = None
+        if joints is None and self._emulated_arm_sim is not None:
+            joints = self._emulated_arm_sim.read_joints()   # emulate: the coupled arm's joints
         if joints is not None:
             self._pub_joints.publish(arrays_to_joint_state(
-                joints.names, joints.position, joints.velocity, joints.effort, stamp_ns=stamp))
+                joints.names, joints.position, joints.velocity, joints.effort,
+                stamp_ns=stamp(joints)))
         if self._pub_cables is not None:
             cables = self.backend.read()
             self._pub_cables.publish(arrays_to_joint_state(
-                cables.names, cables.position, cables.velocity, cables.effort, stamp_ns=stamp))
+                cables.names, cables.position, cables.velocity, cables.effort,
+                stamp_ns=stamp(cables)))
 
     def _diag_name(self, part: str) -> str:
         return f'{self.get_name()}: {part}'
@@ -412,7 +533,31 @@ class HardwareBridge(Node):
             response.message = 'state FAULT: call reset_fault first, then enable'
             self.get_logger().warn(response.message)
             return response
-        return self._transition('enable', self.backend.enable, response)
+        response = self._transition('enable', self.backend.enable, response)
+        self._apply_fresh_command()
+        return response
+
+    def _apply_fresh_command(self) -> None:
+        """Right after enable, apply the last valid command if it is younger than command_timeout.
+
+        A controller that already streams (e.g. gravity-compensating torques to CST drives)
+        takes over at once instead of the drives' zero-torque hold; the watchdog is armed from
+        that command's arrival time.
+        """
+        cmd, t = self.gate.last_ignored, self._ignored_s
+        self.gate.last_ignored = None
+        now = time.monotonic()
+        if cmd is None or t is None or now - t > self.watchdog.timeout_s:
+            return
+        if self.backend.state is not BridgeState.ENABLED:
+            return
+        try:
+            self.backend.write(cmd)
+        except HardwareError as err:
+            self.get_logger().error(f'applying the streaming command after enable: {err}')
+            return
+        self._last_cmd = cmd
+        self.watchdog.feed(t, cmd.interface)
 
     def _srv_disable(self, request, response):
         return self._transition('disable', self.backend.disable, response)
@@ -432,16 +577,31 @@ class HardwareBridge(Node):
         try:
             self.backend.close()
         except HardwareError as err:
-            self.get_logger().error(f'backend close: {err}')
+            self._shutdown_log(f'backend close failed: {err}')
             raise
-        finals = getattr(self.backend, 'final_states', None)
-        detail = ''
-        if callable(finals):
-            try:
-                detail = ' drives=' + ', '.join(f'{k}:{v}' for k, v in finals().items())
-            except Exception as err:  # report, never mask the shutdown
-                detail = f' drives=unknown ({err})'
-        self.get_logger().info(f'backend closed: state={self.backend.state.name}{detail}')
+        self._shutdown_log(f'backend closed: state={self.backend.state.name}'
+                           f'{self._drive_states()}')
+
+    def _drive_states(self) -> str:
+        """' drives=a:STATE,...' (master's view), ' emulated=...' (the drives' own), if known."""
+        out = ''
+        try:
+            axes = getattr(self.backend, 'axes', None)
+            if axes:
+                out += ' drives=' + ','.join(f'{a.name}:{a.state.name}' for a in axes)
+            em = getattr(self.backend, 'emulator', None)
+            if em is not None:
+                out += ' emulated=' + ','.join(f'{e.drive.name}:{e.state.name}'
+                                               for e in em.drives)
+        except Exception as err:  # report, never mask the shutdown
+            out += f' drives=unknown ({err})'
+        return out
+
+    def _shutdown_log(self, text: str) -> None:
+        if self.context.ok():
+            self.get_logger().info(text)
+        else:   # the context is gone (signal): rosout cannot take it, stdout can
+            print(f'[INFO] [{self.get_name()}]: {text}', flush=True)
 
     def destroy_node(self) -> None:
         try:
@@ -459,8 +619,8 @@ def main(args=None) -> int:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except (HardwareError, ConfigError) as err:
-        print(f'hardware_bridge: {err}', file=sys.stderr)
+    except ExoError as err:        # bad parameters, unknown robot, a drive that would not boot
+        print(f'hardware_bridge: {type(err).__name__}: {err}', file=sys.stderr)
         code = 1
     except Exception:
         if rclpy.ok():

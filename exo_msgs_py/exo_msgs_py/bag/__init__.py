@@ -1,13 +1,16 @@
 """rosbag2 record, play, info, repair and offline controller replay, built on rosbags.
 
 Bags are ordinary rosbag2 bags (metadata version 9, as Jazzy writes; mcap or sqlite3 storage,
-CDR, offered QoS and type hashes per topic). The modules without rclpy (`writer`, `repair`,
-`info`, `replay`) are importable here; `record` and `play` hold the ROS nodes.
+CDR, offered QoS and type hashes per topic). `writer`, `repair`, `info` and `replay` need no
+ROS graph (no rclpy.init, no DDS) and are re-exported here; `record` and `play` hold the ROS
+nodes; `*_cli` are the executables bag_record, bag_play, bag_info, bag_repair, bag_replay.
 """
 from .errors import (BagCorruptError, BagError, BagExistsError, BagMetadataMissingError,
                      BagNotFoundError, TopicNotFoundError, UnknownTypeError)
 from .info import BagInfo, TopicInfo, bag_info, format_info, open_bag, read_messages
 from .repair import RepairReport, repair_bag
+from .replay import (ControllerOutput, JointControlLoopAdapter, ReplayController, ReplayResult,
+                     ReplayTopics, controller_from_config, replay_bag)
 from .writer import BagWriter
 
 __all__ = [
@@ -15,4 +18,6 @@ __all__ = [
     'BagMetadataMissingError', 'TopicNotFoundError', 'UnknownTypeError',
     'BagInfo', 'TopicInfo', 'bag_info', 'format_info', 'open_bag', 'read_messages',
     'RepairReport', 'repair_bag', 'BagWriter',
+    'ControllerOutput', 'ReplayController', 'ReplayTopics', 'ReplayResult', 'replay_bag',
+    'JointControlLoopAdapter', 'controller_from_config',
 ]

@@ -64,10 +64,11 @@ def open_bag(path: Path | str) -> Reader:
         reader = Reader(path)
         reader.open()
     except ReaderError as err:
-        raise BagCorruptError(f'cannot open bag {path}: {err}', path) from err
+        raise BagCorruptError(f'cannot open bag {path}: {err} (bag_repair {path} may recover '
+                              'it)', path) from err
     except (OSError, KeyError, ValueError, AssertionError) as err:
-        raise BagCorruptError(f'cannot open bag {path}: {type(err).__name__}: {err}',
-                              path) from err
+        raise BagCorruptError(f'cannot open bag {path}: {type(err).__name__}: {err} '
+                              f'(bag_repair {path} may recover it)', path) from err
     return reader
 
 

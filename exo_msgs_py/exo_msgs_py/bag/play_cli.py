@@ -7,7 +7,7 @@ from typing import Optional
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
-from rclpy.utilities import remove_ros_args
+from .record import split_ros_args
 
 from .errors import BagError
 from .play import Player, PlayOptions
@@ -41,8 +41,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(args: Optional[list] = None) -> int:
-    argv = sys.argv if args is None else ['bag_play', *args]
-    opts = build_parser().parse_args(remove_ros_args(argv)[1:])
+    user_args, ros_args = split_ros_args(sys.argv[1:] if args is None else list(args))
+    opts = build_parser().parse_args(user_args)
+    argv = ['bag_play', *ros_args]
     rclpy.init(args=argv)
     node = None
     status = 0

@@ -23,7 +23,16 @@ from .qos import DEFAULT_DEPTH, subscription_qos, to_bag_qos
 from .types import message_class
 from .writer import BagWriter
 
-__all__ = ['Recorder', 'record']
+__all__ = ['Recorder', 'record', 'split_ros_args']
+
+
+def split_ros_args(args: Sequence[str]) -> tuple:
+    """(tool arguments, ROS arguments from the first --ros-args on) of a command line."""
+    args = list(args)
+    if '--ros-args' in args:
+        i = args.index('--ros-args')
+        return args[:i], args[i:]
+    return args, []
 
 
 class Recorder(Node):
@@ -93,16 +102,21 @@ def record(output: Path | str, topics: Optional[Sequence[str]] = None, storage: 
     On a stop request the messages already queued in the subscriptions are still taken and
     written (for up to `drain_s`, until 50 ms pass without one), then the bag is closed.
     """
-    writer = BagWriter(output, storage, flush_interval_s, flush_bytes)
     stop = []
 
     def request_stop(signum, _frame) -> None:
         stop.append(signum)
 
     previous = {sig: signal.signal(sig, request_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        writer = BagWriter(output, storage, flush_interval_s, flush_bytes)
+    except BaseException:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        raise
     node = None
     try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
         node = Recorder(writer, topics, depth)
         executor = SingleThreadedExecutor()
         executor.add_node(node)
@@ -111,12 +125,13 @@ def record(output: Path | str, topics: Optional[Sequence[str]] = None, storage: 
         deadline = None if duration_s is None else time.monotonic() + duration_s
         while not stop and rclpy.ok() and (deadline is None or time.monotonic() < deadline):
             executor.spin_once(timeout_sec=0.05)
-        drain_end = time.monotonic() + drain_s
-        while rclpy.ok() and time.monotonic() < drain_end:
-            before = node.received
-            executor.spin_once(timeout_sec=0.05)
-            if node.received == before:
-                break
+        now = last = time.monotonic()
+        drain_end, seen = now + drain_s, node.received
+        while rclpy.ok() and now < drain_end and now - last < 0.05:
+            executor.spin_once(timeout_sec=0.01)
+            now = time.monotonic()
+            if node.received != seen:
+                seen, last = node.received, now
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

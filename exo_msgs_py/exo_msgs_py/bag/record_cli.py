@@ -6,11 +6,10 @@ import sys
 import time
 from typing import Optional
 
-from rclpy.utilities import remove_ros_args
 
 from .errors import BagError
 from .qos import DEFAULT_DEPTH
-from .record import record
+from .record import record, split_ros_args
 from .writer import STORAGES
 
 
@@ -32,8 +31,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(args: Optional[list] = None) -> int:
-    argv = sys.argv if args is None else ['bag_record', *args]
-    opts = build_parser().parse_args(remove_ros_args(argv)[1:])
+    user_args, ros_args = split_ros_args(sys.argv[1:] if args is None else list(args))
+    opts = build_parser().parse_args(user_args)
+    argv = ['bag_record', *ros_args]
     if bool(opts.topics) == opts.all:
         build_parser().error('give topics or --all (not both)')
     output = opts.output or time.strftime('rosbag2_%Y_%m_%d-%H_%M_%S')

@@ -14,19 +14,21 @@ YAML mapping (robot, controller parameters, allocator).
 """
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping, Optional, Protocol, Sequence
 
 import numpy as np
+from rosbags.serde import SerdeError
 
 from ..conversions import (JointStateArrays, TrajectoryArrays, joint_state_to_arrays,
                            point_stamped_to_array, trajectory_to_arrays)
 from ..errors import MessageError
 from .errors import BagError, TopicNotFoundError
 from .info import bag_info, read_messages
-from .types import joint_state_cdr
+from .types import joint_state_cdr, typestore
 from .writer import BagWriter
 
 __all__ = ['ControllerOutput', 'ReplayController', 'ReplayTopics', 'ReplayResult',
@@ -95,11 +97,6 @@ def replay_bag(bag: Path | str, output: Path | str, controller: ReplayController
                rate_hz: Optional[float] = 200.0, storage: str = 'mcap',
                topics: ReplayTopics = ReplayTopics()) -> ReplayResult:
     """Replay `bag` through `controller`, writing its outputs to the new bag `output`."""
-    from rclpy.serialization import deserialize_message
-    from geometry_msgs.msg import PointStamped
-    from sensor_msgs.msg import JointState
-    from trajectory_msgs.msg import JointTrajectory
-
     from .. import qos as exo_qos
     from .qos import to_bag_qos
 
@@ -117,15 +114,15 @@ def replay_bag(bag: Path | str, output: Path | str, controller: ReplayController
         if topic in names and names[topic] != typ:
             raise BagError(f'{topic} in {bag} has type {names[topic]}, replay expects {typ}', bag)
     inputs = [t for t in expected if t in names]
-    msg_classes = {topics.joint_states: JointState, topics.joint_trajectory: JointTrajectory,
-                   topics.goal_point: PointStamped}
+    deserialize = typestore().deserialize_cdr
     joint_names = tuple(controller.joint_names)
     base_ns = info.start_ns
     result = ReplayResult(Path(output), inputs={t: 0 for t in inputs},
                           bag_duration_s=info.duration_s)
 
     wall0 = time.perf_counter()
-    with BagWriter(output, storage) as writer:
+    # offline: no crash window to bound, and chunking must not depend on wall time
+    with BagWriter(output, storage, flush_interval_s=math.inf, flush_bytes=2**62) as writer:
         cmd_conn = writer.add_topic(topics.joint_command, 'sensor_msgs/msg/JointState',
                                     [to_bag_qos(exo_qos.COMMAND)])
         cable_conn = None
@@ -161,9 +158,9 @@ def replay_bag(bag: Path | str, output: Path | str, controller: ReplayController
                 next_tick = t0_ns + round(k * period_ns)
             t_s = (ts - base_ns) * 1e-9
             result.inputs[topic] += 1
-            msg = deserialize_message(data, msg_classes[topic])
             is_state = topic == topics.joint_states
             try:
+                msg = deserialize(data, expected[topic])
                 if is_state:
                     controller.on_joint_state(joint_state_to_arrays(msg, joint_names), t_s)
                 elif topic == topics.joint_trajectory:
@@ -172,7 +169,7 @@ def replay_bag(bag: Path | str, output: Path | str, controller: ReplayController
                     controller.on_trajectory(traj, start_s, t_s)
                 else:
                     controller.on_goal_point(point_stamped_to_array(msg), t_s)
-            except MessageError as err:
+            except (MessageError, SerdeError) as err:
                 result.rejected += 1
                 controller.on_rejected('state' if is_state else 'reference', str(err), t_s)
             if is_state:

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import functools
 import importlib
-from typing import Optional, Sequence
+from typing import Sequence
 
 import numpy as np
 

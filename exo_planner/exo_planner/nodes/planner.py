@@ -34,7 +34,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
-from ..errors import PlannerError
+from ..errors import PlannerError, PlannerInputError
 from ..planner_core import CircleConfig, PlannerConfig, PlannerCore
 from ..zd import ZDOptions
 
@@ -83,10 +83,7 @@ class PlannerNode(Node):
 
     def __init__(self) -> None:
         super().__init__(_NAME)
-        for name, (default, text) in PARAMETERS.items():
-            self.declare_parameter(name, default, ParameterDescriptor(description=text,
-                                                                      read_only=True))
-        p = {name: self.get_parameter(name).value for name in PARAMETERS}
+        p = self._declare_parameters()
         from exo_description import load_robot
         self.robot = load_robot(p['robot'])
         self.frame_id = p['frame_id']
@@ -132,6 +129,28 @@ class PlannerNode(Node):
         self._diag(Level.OK, f'ready: robot {self.robot.name}, method {config.method}; '
                              'waiting for a goal')
         self.get_logger().info(f'planner ready for {self.robot.name} (method {config.method})')
+
+    def _declare_parameters(self) -> dict:
+        """Declare every parameter once; values are cast to the type of their default, so an
+        integer in a YAML file (gamma: 100) works where a float is meant."""
+        values = {}
+        for name, (default, text) in PARAMETERS.items():
+            self.declare_parameter(name, default, ParameterDescriptor(
+                description=text, read_only=True, dynamic_typing=True))
+            raw = self.get_parameter(name).value
+            try:
+                if isinstance(default, bool):
+                    if not isinstance(raw, bool):
+                        raise TypeError(f'{raw!r} is not a bool')
+                    values[name] = raw
+                elif isinstance(default, (int, float, str)):
+                    values[name] = type(default)(raw)
+                else:
+                    values[name] = [float(v) for v in raw]
+            except (TypeError, ValueError) as err:
+                raise PlannerInputError(f'parameter {name}={raw!r}: expected '
+                                        f'{type(default).__name__} ({err})') from err
+        return values
 
     # -- inputs --------------------------------------------------------------------------------
     def _on_state(self, msg: JointState) -> None:

@@ -1,0 +1,168 @@
+"""Cable-tension allocation and static-workspace figures (issue 5).
+
+- warm `min_norm` (OSQP, set up once, update + solve, warm-started) for the 6 cables of cable4
+  against scipy `linprog` (HiGHS) feasibility LPs on the same instances, same run: median, p99,
+  ratio of medians (each solver runs over all instances back to back, one after the other);
+  instances come along a smooth motion (the node's use: consecutive control
+  ticks) and as independent random states;
+- cold set-up time of the allocator (OSQP set-up);
+- feasibility margin LP (vertex enumeration) per state, single and batched, against HiGHS;
+- the `safety` method (Eq. 13 cutting planes) per state;
+- one static-workspace count over the default 4292-point MFUV grid (after IK).
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from scipy.optimize import linprog
+
+
+def _stats(samples_s) -> tuple:
+    a = np.asarray(samples_s) * 1e6
+    return float(np.median(a)), float(np.percentile(a, 99))
+
+
+def _line(name: str, samples_s) -> tuple:
+    med, p99 = _stats(samples_s)
+    print(f'{name:<52s} median {med:9.1f} us   p99 {p99:9.1f} us   (n={len(samples_s)})')
+    return med, p99
+
+
+def _instances(robot, count: int, smooth: bool, seed: int = 0):
+    rng = np.random.default_rng(seed)
+    if smooth:
+        q0 = robot.inverse_kinematics(np.array([-0.4731, -0.1698, 0.2536]))
+        q1 = robot.inverse_kinematics(np.array([-0.4321, -0.2044, 0.3156]))
+        s = np.linspace(0.0, 1.0, count)
+        blend = 10 * s ** 3 - 15 * s ** 4 + 6 * s ** 5
+        qs = q0 + blend[:, None] * (q1 - q0)
+        taus = [robot.gravity_torque(q) + rng.normal(scale=0.05, size=robot.nq) for q in qs]
+    else:
+        qs = rng.uniform(robot.lower, robot.upper, size=(count, robot.nq))
+        taus = [robot.cable_jacobian(q) @ rng.uniform(robot.tension_min, robot.tension_max)
+                + rng.normal(scale=0.55, size=robot.nq) for q in qs]
+    return [(q, robot.cable_jacobian(q), tau) for q, tau in zip(qs, taus)]
+
+
+def bench_min_norm_vs_highs(robot, count: int = 2000) -> None:
+    from exo_controller.tension import TensionSolver
+    n, m = robot.nq, len(robot.cable_names)
+    lo, hi = robot.tension_min, robot.tension_max
+    bounds = list(zip(lo, hi))
+    for label, smooth in (('along a motion', True), ('independent random states', False)):
+        inst = _instances(robot, count, smooth)
+        solver = TensionSolver(n, m, lo, hi, 'min_norm')
+        for _, jac, tau in inst[:50]:           # warm-up
+            solver.solve(jac, tau)
+        # each solver runs over all instances back to back (as in a control loop), one after
+        # the other in the same run
+        t_qp, t_lp, verdict_qp = [], [], []
+        for _, jac, tau in inst:
+            t0 = time.perf_counter()
+            res = solver.solve(jac, tau)
+            t_qp.append(time.perf_counter() - t0)
+            verdict_qp.append(res.feasible)
+        agree = 0
+        for (_, jac, tau), v in zip(inst, verdict_qp):
+            t0 = time.perf_counter()
+            lp = linprog(np.zeros(m), A_eq=jac, b_eq=tau, bounds=bounds, method='highs')
+            t_lp.append(time.perf_counter() - t0)
+            agree += v == (lp.status == 0)
+        print(f'-- {label}: {count} instances, {sum(1 for _ in inst)} solved, verdicts agree on {agree}')
+        qp = _line('min_norm warm (OSQP update + solve + checks)', t_qp)
+        lp = _line('scipy linprog HiGHS feasibility LP', t_lp)
+        print(f'{"ratio HiGHS / min_norm":<52s} median {lp[0] / qp[0]:9.1f} x     p99 {lp[1] / qp[1]:9.1f} x')
+
+
+def bench_cold_setup(robot, repeats: int = 50) -> None:
+    from exo_controller.tension import TensionAllocator
+    t = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        TensionAllocator(robot, 'min_norm')
+        t.append(time.perf_counter() - t0)
+    _line('cold set-up TensionAllocator(min_norm) (OSQP setup)', t)
+    q = robot.inverse_kinematics(np.array([-0.4731, -0.1698, 0.2536]))
+    tau = robot.gravity_torque(q)
+    t = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        TensionAllocator(robot, 'min_norm').allocate(q, tau)
+        t.append(time.perf_counter() - t0)
+    _line('cold set-up + first allocation', t)
+
+
+def bench_feasibility(robot, count: int = 400) -> None:
+    from exo_controller.feasibility import max_margin, max_margin_batch
+    inst = _instances(robot, count, smooth=False, seed=3)
+    lo, hi = robot.tension_min, robot.tension_max
+    t_single, t_lp = [], []
+    m = len(lo)
+    for _, jac, tau in inst:
+        t0 = time.perf_counter()
+        max_margin(jac, tau, lo, hi)
+        t1 = time.perf_counter()
+        c = np.zeros(m + 1)
+        c[-1] = -1.0
+        linprog(c, A_ub=np.block([[-np.eye(m), np.ones((m, 1))], [np.eye(m), np.ones((m, 1))]]),
+                b_ub=np.concatenate([-lo, hi]), A_eq=np.hstack([jac, np.zeros((4, 1))]), b_eq=tau,
+                bounds=[(None, None)] * (m + 1), method='highs')
+        t_single.append(t1 - t0)
+        t_lp.append(time.perf_counter() - t1)
+    a = _line('margin LP, vertex enumeration, one state', t_single)
+    b = _line('margin LP, scipy linprog HiGHS, one state', t_lp)
+    jac = np.array([i[1] for i in inst])
+    tau = np.array([i[2] for i in inst])
+    t = []
+    for _ in range(10):
+        t0 = time.perf_counter()
+        max_margin_batch(jac, tau, lo, hi)
+        t.append((time.perf_counter() - t0) / count)
+    c = _line(f'margin LP, vertex enumeration, batch of {count} (per state)', t)
+    print(f'{"ratio HiGHS / vertex (single, batched)":<52s} median {b[0] / a[0]:9.1f} x  {b[0] / c[0]:9.1f} x')
+
+
+def bench_safety(robot, count: int = 40) -> None:
+    from exo_controller.tension import TensionAllocator
+    alloc = TensionAllocator(robot, 'safety')
+    q0 = robot.inverse_kinematics(np.array([-0.4731, -0.1698, 0.2536]))
+    q1 = robot.inverse_kinematics(np.array([-0.4321, -0.2044, 0.3156]))
+    t = []
+    for s in np.linspace(0.0, 1.0, count):
+        q = q0 + s * (q1 - q0)
+        t0 = time.perf_counter()
+        alloc.allocate(q, robot.gravity_torque(q), np.zeros(4), np.zeros(4))
+        t.append(time.perf_counter() - t0)
+    _line('safety (Eq. 13 cutting planes + reaction map)', t)
+
+
+def bench_static_workspace(robot) -> None:
+    from exo_planner.static_workspace import StaticWorkspace
+    t0 = time.perf_counter()
+    ws = StaticWorkspace(robot)
+    t1 = time.perf_counter()
+    times = []
+    for _ in range(5):
+        t2 = time.perf_counter()
+        count = ws.count()
+        times.append(time.perf_counter() - t2)
+    total = len(ws.points.points_m)
+    print(f'static workspace: {count} of {total} feasible; IK + set-up {t1 - t0:.2f} s; '
+          f'one count median {1e3 * np.median(times):.0f} ms '
+          f'({1e6 * np.median(times) / total:.0f} us per point)')
+
+
+def main() -> None:
+    from exo_description.model import load_robot
+    robot = load_robot('cable4')
+    print('== bench_cables: cable4, 6 cables, 4 joints')
+    bench_min_norm_vs_highs(robot)
+    bench_cold_setup(robot)
+    bench_feasibility(robot)
+    bench_safety(robot)
+    bench_static_workspace(robot)
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,37 @@
+# joint_controller defaults for cable4 (paper 002's cable-driven arm). joint_command efforts go
+# to the cable_allocator. PD+gravity and computed torque (paper 002, Eq. 11) track the
+# polynomial plan; tests/exo_controller/test_computed_torque.py checks them on paper 002's
+# x_i' -> x_f motion (settling to 1 mm: PD about 2.2 s, computed torque about 0.4 s).
+/**:
+  ros__parameters:
+    law: computed_torque
+    rate_hz: 200.0
+    command_timeout: 0.25
+    reference_timeout: 0.0
+    htf_steps: 10
+    htf_step_threshold: 0.5
+    stream_rate_hz: 20.0
+    vsdh:
+      damping: [3.0, 3.0, 1.5, 1.0]
+      stiffness: [400.0, 400.0, 400.0]
+      lambda_mode: constraint
+      lambda_gain: 50.0
+      plane_omega: 0.0
+      plane_zeta: 1.0
+      spring_saturation: 0.05
+      posture_gain: [5.0, 5.0, 5.0, 5.0]
+    pd_gravity:
+      kp: [50.0, 50.0, 30.0, 20.0]
+      kd: [5.0, 5.0, 3.0, 2.0]
+    computed_torque:
+      kp: [100.0, 100.0, 100.0, 100.0]
+      kd: [20.0, 20.0, 20.0, 20.0]
+    hold:
+      kp: [30.0, 30.0, 20.0, 10.0]
+      kd: [3.0, 3.0, 2.0, 1.0]
+    vsd:
+      enabled: [false, false, false, false]
+      j_m: 0.05
+      b_m: 0.3
+      k_s: 10.0
+      b_s: 1.012

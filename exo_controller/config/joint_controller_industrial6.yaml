@@ -1,0 +1,38 @@
+# joint_controller defaults for industrial6 (paper 000). Paper 000 streamed positions to
+# EPOS4 drives in profile-position mode at 20 Hz (law position, stream_rate_hz 20); in the sim
+# the suite drives it by computed torque. The wrist links are light (smallest mass-matrix
+# eigenvalue ~1e-3 kg m^2), so the joint-space PD and hold gains of the wrist are small;
+# computed torque weights its gains by the mass matrix and needs no such care.
+/**:
+  ros__parameters:
+    law: computed_torque
+    rate_hz: 200.0
+    command_timeout: 0.25
+    reference_timeout: 0.0
+    htf_steps: 10
+    htf_step_threshold: 0.5
+    stream_rate_hz: 20.0
+    vsdh:                          # VSDH is defined for 4-DoF arms; the values keep the shapes valid
+      damping: [3.0, 3.0, 2.0, 0.5, 0.5, 0.1]
+      stiffness: [400.0, 400.0, 400.0]
+      lambda_mode: constraint
+      lambda_gain: 50.0
+      plane_omega: 0.0
+      plane_zeta: 1.0
+      spring_saturation: 0.05
+      posture_gain: [2.0, 2.0, 2.0, 0.5, 0.5, 0.1]
+    pd_gravity:
+      kp: [40.0, 40.0, 20.0, 2.0, 2.0, 0.5]
+      kd: [4.0, 4.0, 2.0, 0.2, 0.2, 0.05]
+    computed_torque:
+      kp: [100.0, 100.0, 100.0, 100.0, 100.0, 100.0]
+      kd: [20.0, 20.0, 20.0, 20.0, 20.0, 20.0]
+    hold:
+      kp: [30.0, 30.0, 20.0, 2.0, 2.0, 0.5]
+      kd: [3.0, 3.0, 2.0, 0.2, 0.2, 0.05]
+    vsd:
+      enabled: [false, false, false, false, false, false]
+      j_m: 0.05
+      b_m: 0.3
+      k_s: 10.0
+      b_s: 1.012

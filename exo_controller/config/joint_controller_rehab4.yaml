@@ -1,0 +1,52 @@
+# joint_controller defaults for rehab4 (paper 001's 4-DoF arm). Pass with --params-file to
+# override; the node also reads this file for its defaults when robot:=rehab4.
+#
+# VSDH (paper 001, Eq. 19) suite gains. The paper's own sets are slow (Sec. 4.3: Eq. 19
+# C=(8,10,6,2), K=(25,35,30,20), lambda=50; Eq. 51 C=(1,2.5,0.3,0.5), K=(10,15,15,1): about
+# 0.12 m of the 0.63 m start error remains after 5 s on this model). The suite's set below,
+# checked by tests/exo_controller/test_vsdh.py on paper 001 Sec. 4.1 (q(0) = (-30, 20, 0, 60)
+# deg to x_d = (0.4989, 0.0887, -0.3229) m): end-point error <= 1 mm at 5 s (0.1 mm in the
+# continuous-time model, 0.07 mm as a 1 kHz sampled controller), the end point within 1e-6 m
+# of the plane O-B-B' throughout (1e-10 m continuous, 1e-7 m at 1 kHz), peak torques <= 0.72
+# of the effort limits:
+#   damping C [N m s/rad], Cartesian stiffness K [N/m] (3 values; 4 values = joint side, the
+#   paper's reading), the spring acting on dx clipped to 0.05 m (at most 40 N of spring force
+#   for a far target), lambda as Arimoto's constraint force (phi decays as a critically damped
+#   second-order system with omega = 0.3 * rate_hz when plane_omega is 0), and a null-space
+#   joint spring (10 N m/rad) toward the middle of the joint ranges that steers the self-motion
+#   (the elbow swinging about O-B, which Eq. 19 leaves free: without it Sec. 4.1 ends with
+#   q3 = -71 deg, outside [-45, 75]; with it at (-70, 100, -7, 45) deg, near the paper's
+#   q(inf) = (-60, 100, -20, 45), inside the ranges throughout).
+/**:
+  ros__parameters:
+    law: vsdh
+    rate_hz: 200.0
+    command_timeout: 0.25          # [s] stale joint state / late trajectory -> hold
+    reference_timeout: 0.0         # [s] 0: a trajectory holds its last point after its end
+    htf_steps: 10                  # paper 001: alpha = 5 (N = 10)
+    htf_step_threshold: 0.5        # [N m] per-cycle change that counts as a step
+    stream_rate_hz: 20.0           # law position: paper 000 streamed at 20 Hz
+    vsdh:
+      damping: [5.0, 5.0, 2.5, 1.5]
+      stiffness: [800.0, 800.0, 800.0]
+      lambda_mode: constraint
+      lambda_gain: 50.0
+      plane_omega: 0.0
+      plane_zeta: 1.0
+      spring_saturation: 0.05
+      posture_gain: [10.0, 10.0, 10.0, 10.0]
+    pd_gravity:                    # paper 002 Eq. 11, [N m/rad], [N m s/rad]
+      kp: [60.0, 60.0, 30.0, 30.0]
+      kd: [6.0, 6.0, 3.0, 3.0]
+    computed_torque:               # paper 002 Eq. 11: kp = w^2, kd = 2 w (w = 10 rad/s)
+      kp: [100.0, 100.0, 100.0, 100.0]
+      kd: [20.0, 20.0, 20.0, 20.0]
+    hold:                          # safe law: hold the latched position + gravity
+      kp: [40.0, 40.0, 20.0, 20.0]
+      kd: [4.0, 4.0, 2.0, 2.0]
+    vsd:                           # paper 001 Eqs. 1-5, Sec. 2.2 parameters
+      enabled: [false, false, false, false]
+      j_m: 0.05
+      b_m: 0.3
+      k_s: 10.0
+      b_s: 1.012

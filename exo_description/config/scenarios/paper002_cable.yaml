@@ -1,0 +1,27 @@
+# Paper 002: cable4 moves from x_i = [-0.4731, -0.1698, 0.2536] m to x_f = [-0.4321, -0.2044,
+# 0.3156] m along the 4th-order polynomial whose nullspace parameter keeps the cable tensions
+# feasible, tracked by computed torque; the cable_allocator turns joint torques into the six
+# tensions (method min_norm or safety, paper 002 Eq. 13), and the sim arm is pulled by them.
+# Start: exo_description's wrist-point IK of x_i (paper 002, Fig. 4), rad.
+hardware_bridge:
+  ros__parameters:
+    robot: cable4
+    mode: sim
+    rate_hz: 200.0
+    command_timeout: 0.25
+    initial_positions: [1.05812, 0.632265, 0.809743, 0.488101]
+joint_controller:
+  ros__parameters:
+    robot: cable4
+    law: computed_torque
+    rate_hz: 200.0
+cable_allocator:
+  ros__parameters:
+    robot: cable4
+    method: min_norm
+planner:
+  ros__parameters:
+    robot: cable4
+    method: poly_nullspace
+    duration_s: 2.0
+    rate_hz: 100.0

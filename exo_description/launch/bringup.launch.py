@@ -1,0 +1,104 @@
+"""General bring-up of one arm: description_publisher, hardware_bridge, joint_controller,
+planner, and the cable_allocator for the cable-driven cable4.
+
+Start (a sourced ROS 2 Jazzy workspace with the exo packages built):
+
+    ros2 launch exo_description bringup.launch.py robot:=rehab4                  # sim loopback
+    ros2 launch exo_description bringup.launch.py robot:=cable4 cable_method:=safety
+    ros2 launch exo_description bringup.launch.py robot:=industrial6 mode:=can emulate:=true \\
+        law:=position                                                      # emulated EPOS4s
+    ros2 launch exo_description bringup.launch.py robot:=industrial6 mode:=can law:=position \\
+        can.interface:=socketcan can.channel:=can0                         # real EPOS4 drives
+
+Drives in PPM or CSP (industrial6's drive table) follow position commands only: use
+law:=position with them; torque laws need CST drives (rehab4, cable4 tables).
+
+Arguments: `robot` (industrial6 | rehab4 | cable4), `mode` (sim | can: the bridge's backend),
+`law` (joint_controller: vsdh | pd_gravity | computed_torque | position), `method` (planner:
+zd | sndf | poly_nullspace), `cable_method` (cable_allocator: min_norm | min_sum | safety),
+`can.interface`, `can.channel`, `emulate` (mode can: in-process emulated drives on the virtual
+bus), `record` and `bag`. `law`, `method` and `cable_method` left empty keep each node's
+per-robot defaults (the YAML files in each package's share/<package>/config).
+
+Nothing moves until the bridge is enabled and a goal arrives (goal_point, goal_joint or
+goal_path topics, or the planner's circle):
+
+    ros2 service call /hardware_bridge/enable std_srvs/srv/Trigger
+    ros2 service call /planner/plan_circle std_srvs/srv/Trigger
+"""
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument, OpaqueFunction
+from launch.conditions import IfCondition
+from launch.substitutions import LaunchConfiguration, PythonExpression
+from launch_ros.actions import Node
+
+RECORD_TOPICS = ['joint_states', 'joint_command', 'cable_command', 'cable_states',
+                 'joint_trajectory', 'planned_path', 'diagnostics']
+
+
+def _nodes(context) -> list:
+    """The nodes, with the optional parameters passed only when given."""
+    arg = {name: LaunchConfiguration(name).perform(context)
+           for name in ('robot', 'mode', 'law', 'method', 'cable_method', 'can.interface',
+                        'can.channel', 'emulate')}
+    robot = {'robot': arg['robot']}
+    bridge = dict(robot, mode=arg['mode'])
+    if arg['mode'] == 'can':
+        bridge.update({'can.interface': arg['can.interface'], 'emulate': arg['emulate'] == 'true'})
+        if arg['can.channel']:
+            bridge['can.channel'] = arg['can.channel']
+
+    def given(key: str, param: str) -> dict:
+        return dict(robot, **({param: arg[key]} if arg[key] else {}))
+
+    return [
+        Node(package='exo_description', executable='description_publisher',
+             name='description_publisher', parameters=[robot], output='screen'),
+        Node(package='exo_hardware', executable='hardware_bridge', name='hardware_bridge',
+             parameters=[bridge], output='screen'),
+        Node(package='exo_controller', executable='joint_controller', name='joint_controller',
+             parameters=[given('law', 'law')], output='screen'),
+        Node(package='exo_planner', executable='planner', name='planner',
+             parameters=[given('method', 'method')], output='screen'),
+        Node(package='exo_controller', executable='cable_allocator', name='cable_allocator',
+             parameters=[given('cable_method', 'method')], output='screen',
+             condition=IfCondition(
+                 PythonExpression(["'", LaunchConfiguration('robot'), "' == 'cable4'"]))),
+    ]
+
+
+def generate_launch_description() -> LaunchDescription:
+    return LaunchDescription([
+        DeclareLaunchArgument('robot', default_value='rehab4',
+                              choices=['industrial6', 'rehab4', 'cable4'],
+                              description='robot name (exo_description)'),
+        DeclareLaunchArgument('mode', default_value='sim', choices=['sim', 'can'],
+                              description='bridge backend: sim loopback or EPOS4 drives over CAN'),
+        DeclareLaunchArgument('law', default_value='',
+                              choices=['', 'vsdh', 'pd_gravity', 'computed_torque', 'position'],
+                              description="joint_controller law; '' = the robot's default"),
+        DeclareLaunchArgument('method', default_value='',
+                              choices=['', 'zd', 'sndf', 'poly_nullspace'],
+                              description="planner method for point goals; '' = default (zd)"),
+        DeclareLaunchArgument('cable_method', default_value='',
+                              choices=['', 'min_norm', 'min_sum', 'safety'],
+                              description="cable_allocator method (cable4); '' = default"),
+        DeclareLaunchArgument('can.interface', default_value='virtual',
+                              description="mode can: python-can interface, 'socketcan' for a "
+                                          'real bus'),
+        DeclareLaunchArgument('can.channel', default_value='',
+                              description="mode can: CAN channel, e.g. 'can0'; '' = bridge "
+                                          'default'),
+        DeclareLaunchArgument('emulate', default_value='false', choices=['true', 'false'],
+                              description='mode can: emulated EPOS4 drives (virtual bus only)'),
+        DeclareLaunchArgument('record', default_value='false', choices=['true', 'false'],
+                              description='record a bag with bag_record'),
+        DeclareLaunchArgument(
+            'bag', description='bag folder to create (record:=true)',
+            default_value=PythonExpression(
+                ["'bringup_' + time.strftime('%Y_%m_%d-%H_%M_%S')"], python_modules=['time'])),
+        OpaqueFunction(function=_nodes),
+        Node(package='exo_msgs_py', executable='bag_record', name='bag_record',
+             arguments=['-o', LaunchConfiguration('bag'), *RECORD_TOPICS],
+             condition=IfCondition(LaunchConfiguration('record')), output='screen'),
+    ])

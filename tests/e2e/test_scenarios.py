@@ -1,0 +1,95 @@
+"""End to end: shortened versions of the demo's scenarios through real node processes.
+
+Each scenario runs the installed executables over DDS (test-unique domain), is recorded by
+bag_record, and is judged from its bag only, as `make demo` does.
+"""
+import signal
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT / 'demo'))
+
+import analysis  # noqa: E402
+import scenarios  # noqa: E402
+from bagdata import load_run  # noqa: E402
+
+pytestmark = [pytest.mark.e2e, pytest.mark.ros, pytest.mark.slow]
+SHORT = {s.name: s for s in scenarios.scenarios(short=True)}
+
+
+@pytest.fixture(scope='module')
+def out_dir(tmp_path_factory):
+    return tmp_path_factory.mktemp('e2e')
+
+
+def _run(name, out_dir):
+    result = scenarios.run(SHORT[name], out_dir, progress=lambda m: None)
+    run = load_run(result.bag)
+    assert run.counts.get('joint_states', 0) > 100, run.counts
+    return run
+
+
+def test_paper000_pe_row_flattens_potential_energy_and_arm_tracks(out_dir):
+    pe = analysis.tracking(_run('paper000_xz_pe', out_dir), 'industrial6').values
+    nope = analysis.tracking(_run('paper000_xz_nope', out_dir), 'industrial6').values
+    print(f"PEVI plan without/with: {nope['pevi_plan_js']:.4f} / {pe['pevi_plan_js']:.3e} J s; "
+          f"measured {nope['pevi_measured_js']:.4f} / {pe['pevi_measured_js']:.4f} J s; "
+          f"tracking after 1 s {pe['tracking_error_after_1s_mm']:.3f} mm")
+    assert pe['pevi_plan_js'] < 1e-3 * nope['pevi_plan_js']
+    assert pe['pevi_measured_js'] < nope['pevi_measured_js']
+    assert pe['tracking_error_after_1s_mm'] < 10.0
+
+
+def test_paper001_vsdh_reaches_the_target_and_keeps_the_plane(out_dir):
+    v = analysis.reach(_run('paper001_vsdh_constraint', out_dir), 'rehab4', scenarios.X_D_001).values
+    print(v)
+    assert v['final_error_mm'] < 5.0
+    assert v['plane_distance_max_mm'] < 2.0
+
+
+def test_paper002_tensions_stay_in_bounds_and_arm_tracks(out_dir):
+    f = analysis.cables(_run('paper002_min_norm', out_dir), 'cable4').values
+    print(f)
+    assert f['tensions_within_bounds']
+    assert f['joint_error_max_rad'] < 0.1
+
+
+def test_can_ppm_circle_tracks_through_emulated_epos4(out_dir):
+    f = analysis.tracking(_run('can_ppm', out_dir), 'industrial6').values
+    print(f)
+    assert f['tracking_error_after_1s_mm'] < 20.0
+
+
+def test_bridge_holds_when_the_controller_dies(ros):
+    """Kill the controller mid-run: the bridge's watchdog holds the arm and says so."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from sensor_msgs.msg import JointState
+    from std_srvs.srv import Trigger
+
+    from exo_msgs_py import qos, topics
+    sc = SHORT['paper001_vsdh_constraint']
+    for node in ('hardware_bridge', 'joint_controller'):
+        ros.start(scenarios.NODE_PACKAGES[node], node,
+                  params=scenarios._flatten(sc.params(node)), name=node)
+    states = ros.subscribe(JointState, topics.JOINT_STATES, qos.STATE)
+    diags = ros.subscribe(DiagnosticArray, topics.DIAGNOSTICS, qos.DIAGNOSTICS)
+    ros.wait_for(lambda: states, 60.0, 'joint_states')
+    ros.wait_for(lambda: ros.node.count_publishers(topics.JOINT_COMMAND) >= 1, 60.0,
+                 'the controller to publish')
+    assert ros.call_service(Trigger, 'hardware_bridge/enable').success
+    controller = next(p for p in ros.processes if p.name == 'joint_controller')
+    controller.expect_exit = True
+    controller.send_signal(signal.SIGKILL)
+
+    def watchdog_reported():
+        return any('watchdog' in st.message or 'no valid command' in st.message
+                   for d in diags for st in d.status if st.name.startswith('hardware_bridge'))
+    ros.wait_for(watchdog_reported, 30.0, 'the bridge to report the command watchdog')
+    held = len(states)
+    ros.wait_for(lambda: len(states) >= held + 100, 30.0, '100 more joint states')
+    q = np.array([m.position for m in states[held:]])
+    assert np.ptp(q, axis=0).max() < 0.05, 'the arm kept moving after the controller died'

@@ -1,0 +1,391 @@
+"""The joint controller: its per-cycle logic (JointControlLoop) and the node over DDS."""
+import math
+import time
+
+import numpy as np
+import pytest
+
+from exo_description import load_robot
+from exo_msgs_py.conversions import Level
+from exo_controller.joint_control import (GoalInput, JointControlLoop, Mode, RejectedInput,
+                                          StateInput, TrajectoryInput, load_loop_params)
+from exo_controller.reference import JointTrajectoryReference
+from exo_controller.vsdh import PlaneConstraint
+
+RATE = 100.0
+DT = 1.0 / RATE
+
+
+@pytest.fixture(scope='module')
+def rehab4():
+    return load_robot('rehab4')
+
+
+def make_loop(robot, **kw):
+    kw.setdefault('rate_hz', RATE)
+    kw.setdefault('law', 'computed_torque')
+    return JointControlLoop(robot, load_loop_params(robot.name, **kw))
+
+
+def q_mid(robot):
+    return np.deg2rad([-30.0, 40.0, 10.0, 60.0])
+
+
+def test_no_state_publishes_nothing_with_an_error(rehab4):
+    loop = make_loop(rehab4)
+    cmd, st = loop.step(0.0)
+    assert cmd is None and st[0].level == Level.ERROR
+    cmd, st = loop.step(DT, StateInput([np.nan] * 4, [0.0] * 4, DT))
+    assert cmd is None and st[0].level == Level.ERROR and 'not finite' in st[0].message
+
+
+def test_without_reference_it_holds_with_gravity_and_ramps_in(rehab4):
+    loop = make_loop(rehab4, htf_steps=10)
+    q = q_mid(rehab4)
+    outs = []
+    for k in range(15):
+        cmd, st = loop.step(k * DT, StateInput(q, np.zeros(4), k * DT))
+        assert cmd.mode is Mode.HOLD and st[0].level == Level.OK
+        outs.append(cmd.effort)
+    g = rehab4.gravity_torque(q)
+    np.testing.assert_allclose(outs[-1], g, atol=1e-12)
+    ramp = np.array(outs) * np.sign(g)
+    assert np.all(np.diff(ramp, axis=0) >= -1e-12)               # monotonic ramp in from 0
+    assert np.max(np.abs(outs[0])) < np.max(np.abs(g)) / 10
+
+
+def test_stale_state_holds_within_timeout_plus_one_cycle(rehab4):
+    loop = make_loop(rehab4, command_timeout_s=0.2)
+    q = q_mid(rehab4)
+    traj = JointTrajectoryReference([0.0, 5.0], [q, q + 0.3], np.zeros((2, 4)))
+    loop.step(0.0, StateInput(q, np.zeros(4), 0.0), TrajectoryInput(traj, 0.0, 0.0))
+    t, first_hold = 0.0, None
+    for k in range(1, 60):
+        t = k * DT
+        state = StateInput(q, np.zeros(4), t) if t <= 0.1 + 1e-9 else None   # states stop at 0.1 s
+        cmd, st = loop.step(t, state)
+        if cmd.mode is Mode.HOLD:
+            first_hold = t
+            assert st[0].level == Level.ERROR and 'stale joint state' in st[0].message
+            break
+        assert st[0].level <= Level.WARN
+    assert first_hold is not None and first_hold <= 0.1 + 0.2 + DT + 1e-9
+    cmd, st = loop.step(t + DT, StateInput(q, np.zeros(4), t + DT))        # fresh again: resumes
+    assert cmd.mode is Mode.TRACK and st[0].level == Level.OK
+
+
+def test_malformed_and_stale_references_put_it_into_hold(rehab4):
+    loop = make_loop(rehab4, command_timeout_s=0.2)
+    q = q_mid(rehab4)
+    traj = JointTrajectoryReference([0.0, 5.0], [q, q + 0.3], np.zeros((2, 4)))
+    loop.step(0.0, StateInput(q, np.zeros(4), 0.0), TrajectoryInput(traj, 0.0, 0.0))
+    cmd, st = loop.step(DT, StateInput(q, np.zeros(4), DT))
+    assert cmd.mode is Mode.TRACK
+    cmd, st = loop.step(2 * DT, StateInput(q, np.zeros(4), 2 * DT),
+                        RejectedInput('reference', 'joint_names: unknown joint names', 2 * DT))
+    assert cmd.mode is Mode.HOLD and st[0].level == Level.ERROR and 'rejected' in st[0].message
+    # a valid one brings it back; one whose start lies 1 s in the past is stale
+    loop.step(3 * DT, StateInput(q, np.zeros(4), 3 * DT), TrajectoryInput(traj, 3 * DT, 3 * DT))
+    assert loop.mode is Mode.TRACK
+    cmd, st = loop.step(4 * DT, StateInput(q, np.zeros(4), 4 * DT),
+                        TrajectoryInput(traj, 4 * DT - 1.0, 4 * DT))
+    assert cmd.mode is Mode.HOLD and 'stale trajectory' in st[0].message
+    wrong = JointTrajectoryReference([0.0, 1.0], [q, q], joint_names=('a', 'b', 'c', 'd'))
+    cmd, st = loop.step(5 * DT, StateInput(q, np.zeros(4), 5 * DT), TrajectoryInput(wrong, 5 * DT, 5 * DT))
+    assert cmd.mode is Mode.HOLD and 'joint names' in st[0].message
+    held = cmd.effort
+    for k in range(6, 30):                                     # hold is steady, finite
+        cmd, st = loop.step(k * DT, StateInput(q, np.zeros(4), k * DT))
+        assert np.all(np.isfinite(cmd.effort))
+    np.testing.assert_allclose(cmd.effort, rehab4.gravity_torque(q), atol=1e-9)
+    assert np.all(np.isfinite(held))
+
+
+def test_streaming_reference_timeout(rehab4):
+    loop = make_loop(rehab4, reference_timeout_s=0.1)
+    q = q_mid(rehab4)
+    traj = JointTrajectoryReference([0.0, 5.0], [q, q], np.zeros((2, 4)))
+    loop.step(0.0, StateInput(q, np.zeros(4), 0.0), TrajectoryInput(traj, 0.0, 0.0))
+    modes = [loop.step(k * DT, StateInput(q, np.zeros(4), k * DT))[0].mode for k in range(1, 20)]
+    k_hold = modes.index(Mode.HOLD) + 1
+    assert 0.1 < k_hold * DT <= 0.1 + DT + 1e-9
+
+
+def test_efforts_are_clamped_with_a_warning(rehab4):
+    loop = make_loop(rehab4, ct_kp=(1e5,) * 4, htf_steps=0)
+    q = q_mid(rehab4)
+    traj = JointTrajectoryReference([0.0], [q + 0.5])
+    cmd, st = loop.step(0.0, StateInput(q, np.zeros(4), 0.0), TrajectoryInput(traj, 0.0, 0.0))
+    assert np.all(np.abs(cmd.effort) <= rehab4.effort_limit)
+    assert np.any(np.abs(cmd.effort) == rehab4.effort_limit)
+    assert st[0].level == Level.WARN and 'clamped' in st[0].message
+
+
+def test_trajectory_end_holds_its_last_point(rehab4):
+    loop = make_loop(rehab4)
+    q = q_mid(rehab4)
+    q_end = q + np.array([0.1, -0.1, 0.05, 0.2])
+    traj = JointTrajectoryReference([0.0, 0.2], [q, q_end], np.zeros((2, 4)))
+    loop.step(0.0, StateInput(q, np.zeros(4), 0.0), TrajectoryInput(traj, 0.0, 0.0))
+    for k in range(15):                                       # past the end (and the ramp-in)
+        t = 1.0 + k * DT
+        cmd, st = loop.step(t, StateInput(q_end, np.zeros(4), t))
+    assert cmd.mode is Mode.TRACK and st[0].level == Level.OK
+    np.testing.assert_allclose(cmd.effort, rehab4.gravity_torque(q_end), atol=1e-9)
+
+
+def test_vsdh_goal_point_through_the_loop_at_1khz(rehab4):
+    """Paper 001 Sec. 4.1 through JointControlLoop (HTF on), plant by RK4 at 1 kHz."""
+    from cable4_motion import rk4
+    loop = make_loop(rehab4, law='vsdh', rate_hz=1000.0)
+    q0 = np.deg2rad([-30.0, 20.0, 0.0, 60.0])
+    x_d = np.array([0.4989, 0.0887, -0.3229])
+    q, v = q0.copy(), np.zeros(4)
+    plane = PlaneConstraint(rehab4.end_point(q0), x_d)
+    dist, peak = [], 0.0
+    for k in range(5000):
+        t = k * 1e-3
+        cmd, st = loop.step(t, StateInput(q, v, t), GoalInput(x_d, t) if k == 0 else None)
+        peak = max(peak, float(np.max(np.abs(cmd.effort) / rehab4.effort_limit)))
+        q, v = rk4(rehab4, q, v, cmd.effort, 1e-3)
+        dist.append(plane.distance(rehab4.end_point(q)))
+    err = np.linalg.norm(rehab4.end_point(q) - x_d)
+    print(f'loop at 1 kHz: final error {1e3 * err:.3f} mm, max |plane distance| '
+          f'{np.max(np.abs(dist)):.2e} m (HTF ramp-in included), peak |tau|/limit {peak:.2f}')
+    assert err <= 1e-3 and st[0].level == Level.OK
+    assert np.max(np.abs(dist)) <= 1e-6
+
+
+# --- the node, over DDS ----------------------------------------------------------------------
+
+def _diag_statuses(received):
+    from exo_msgs_py.conversions import diagnostic_array_to_statuses
+    out = []
+    for msg in received:
+        out += [s for s in diagnostic_array_to_statuses(msg) if s.name == 'joint_controller']
+    return out
+
+
+@pytest.mark.ros
+def test_node_tracks_and_holds_on_malformed_stale_reference_and_stale_state(ros, rehab4):
+    from diagnostic_msgs.msg import DiagnosticArray
+    from sensor_msgs.msg import JointState
+    from trajectory_msgs.msg import JointTrajectory
+    from exo_msgs_py import qos, topics
+    from exo_msgs_py.conversions import arrays_to_joint_state, arrays_to_trajectory
+
+    timeout_s, rate = 0.5, 50.0
+    ros.start('exo_controller', 'joint_controller',
+              params={'robot': 'rehab4', 'law': 'computed_torque', 'rate_hz': rate,
+                      'command_timeout': timeout_s})
+    node = ros.node
+    names = list(rehab4.joint_names)
+    q = q_mid(rehab4)
+    state_pub = node.create_publisher(JointState, topics.JOINT_STATES, qos.STATE)
+    traj_pub = node.create_publisher(JointTrajectory, topics.JOINT_TRAJECTORY, qos.PLAN)
+    now_ns = lambda: node.get_clock().now().nanoseconds
+    timer = node.create_timer(0.02, lambda: state_pub.publish(
+        arrays_to_joint_state(names, q, np.zeros(4), stamp_ns=now_ns())))
+    diags = ros.subscribe(DiagnosticArray, topics.DIAGNOSTICS, qos.DIAGNOSTICS)
+    cmds = ros.subscribe(JointState, topics.JOINT_COMMAND, qos.COMMAND)
+
+    def wait_status(pred, what):
+        def cond():
+            return next((s for s in reversed(_diag_statuses(diags)) if pred(s)), None)
+        status = ros.wait_for(cond, 30.0, what)
+        diags.clear()
+        return status
+
+    wait_status(lambda s: s.values.get('mode') == 'hold' and s.level == Level.OK,
+                'hold without a reference')
+    ros.wait_for(lambda: len(cmds) > 0, 30.0, 'a joint command')
+
+    def good_trajectory():
+        return arrays_to_trajectory(names, [0.0, 5.0], [q, q + 0.05], np.zeros((2, 4)),
+                                    stamp_ns=now_ns())
+    traj_pub.publish(good_trajectory())
+    wait_status(lambda s: s.values.get('mode') == 'track' and s.level == Level.OK, 'tracking')
+
+    t0 = time.monotonic()
+    bad = arrays_to_trajectory(['a', 'b', 'c', 'd'], [0.0, 1.0], [q, q], stamp_ns=now_ns())
+    traj_pub.publish(bad)
+    st = wait_status(lambda s: s.level == Level.ERROR and s.values.get('mode') == 'hold',
+                     'hold after a malformed reference')
+    print(f'malformed reference -> hold seen after {time.monotonic() - t0:.3f} s: {st.message}')
+    assert 'rejected' in st.message and 'unknown joint names' in st.message
+
+    traj_pub.publish(good_trajectory())
+    wait_status(lambda s: s.values.get('mode') == 'track' and s.level == Level.OK, 'tracking again')
+    t0 = time.monotonic()
+    stale = arrays_to_trajectory(names, [0.0, 10.0], [q, q + 0.05], np.zeros((2, 4)),
+                                 stamp_ns=now_ns() - 5_000_000_000)
+    traj_pub.publish(stale)
+    st = wait_status(lambda s: s.level == Level.ERROR and 'stale trajectory' in s.message,
+                     'hold after a stale reference')
+    print(f'stale reference -> hold seen after {time.monotonic() - t0:.3f} s: {st.message}')
+    assert st.values.get('mode') == 'hold'
+
+    traj_pub.publish(good_trajectory())
+    wait_status(lambda s: s.values.get('mode') == 'track' and s.level == Level.OK, 'tracking again')
+    nan_state = arrays_to_joint_state(names, q, np.zeros(4), stamp_ns=now_ns())
+    nan_state.velocity[1] = math.nan
+    timer.cancel()
+    t0 = time.monotonic()
+    state_pub.publish(nan_state)
+    st = wait_status(lambda s: s.level == Level.ERROR and s.values.get('mode') == 'hold',
+                     'hold after a non-finite state')
+    print(f'non-finite state -> hold seen after {time.monotonic() - t0:.3f} s: {st.message}')
+    assert 'not finite' in st.message
+    timer.reset()
+    wait_status(lambda s: s.values.get('mode') == 'track' and s.level == Level.OK, 'resumed')
+    timer.cancel()
+    t0 = time.monotonic()
+    st = wait_status(lambda s: s.level == Level.ERROR and 'stale joint state' in s.message,
+                     'hold after the states stopped')
+    print(f'states stopped -> hold seen after {time.monotonic() - t0:.3f} s '
+          f'(command_timeout {timeout_s} s + one cycle {1 / rate} s)')
+
+    efforts = np.array([m.effort for m in cmds])
+    assert efforts.shape[1] == 4 and np.all(np.isfinite(efforts))
+    assert np.all(np.abs(efforts) <= rehab4.effort_limit)
+    assert all(list(m.name) == names for m in cmds)
+
+
+@pytest.mark.ros
+def test_node_position_law_and_vsdh_goal_point(ros, rehab4):
+    """Two arms by namespace: law position streams position+velocity; vsdh takes goal_point."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from sensor_msgs.msg import JointState
+    from trajectory_msgs.msg import JointTrajectory
+    from exo_msgs_py import qos, topics
+    from exo_msgs_py.conversions import (array_to_point_stamped, arrays_to_joint_state,
+                                         arrays_to_trajectory)
+    from geometry_msgs.msg import PointStamped
+
+    ros.start('exo_controller', 'joint_controller', ros_args=('-r', '__ns:=/pos'),
+              params={'robot': 'rehab4', 'law': 'position', 'rate_hz': 100.0,
+                      'stream_rate_hz': 20.0})
+    ros.start('exo_controller', 'joint_controller', ros_args=('-r', '__ns:=/vsdh'),
+              params={'robot': 'rehab4', 'law': 'vsdh', 'rate_hz': 100.0})
+    node = ros.node
+    names = list(rehab4.joint_names)
+    q = np.deg2rad([-30.0, 20.0, 0.0, 60.0])
+    now_ns = lambda: node.get_clock().now().nanoseconds
+    pubs = [node.create_publisher(JointState, f'/{ns}/{topics.JOINT_STATES}', qos.STATE)
+            for ns in ('pos', 'vsdh')]
+    node.create_timer(0.02, lambda: [p.publish(arrays_to_joint_state(
+        names, q, np.zeros(4), stamp_ns=now_ns())) for p in pubs])
+    pos_cmds = ros.subscribe(JointState, f'/pos/{topics.JOINT_COMMAND}', qos.COMMAND)
+    vsdh_cmds = ros.subscribe(JointState, f'/vsdh/{topics.JOINT_COMMAND}', qos.COMMAND)
+    vsdh_diag = ros.subscribe(DiagnosticArray, f'/vsdh/{topics.DIAGNOSTICS}', qos.DIAGNOSTICS)
+    traj_pub = node.create_publisher(JointTrajectory, f'/pos/{topics.JOINT_TRAJECTORY}', qos.PLAN)
+    goal_pub = node.create_publisher(PointStamped, f'/vsdh/{topics.GOAL_POINT}', qos.GOAL)
+    ros.wait_for(lambda: pos_cmds and vsdh_cmds, 30.0, 'commands from both nodes')
+    q_end = q + 0.1
+    traj_pub.publish(arrays_to_trajectory(names, [0.0, 0.5], [q, q_end], np.zeros((2, 4)),
+                                          stamp_ns=now_ns()))
+    ros.wait_for(lambda: np.allclose(pos_cmds[-1].position, q_end), 30.0, 'the streamed end point')
+    last = pos_cmds[-1]
+    assert len(last.effort) == 0 and len(last.velocity) == 4
+    x_d = np.array([0.4989, 0.0887, -0.3229])
+    goal_pub.publish(array_to_point_stamped(x_d, stamp_ns=now_ns()))
+
+    def tracking():
+        return any(s.values.get('mode') == 'track' and 'goal_error_m' in s.values
+                   for s in _diag_statuses(vsdh_diag))
+    ros.wait_for(tracking, 30.0, 'vsdh tracking the goal point')
+    g = rehab4.gravity_torque(q)
+    ros.wait_for(lambda: np.linalg.norm(np.array(vsdh_cmds[-1].effort) - g) > 1.0, 30.0,
+                 'the VSDH spring torque (ramped in by HTF)')
+    efforts = np.array([m.effort for m in vsdh_cmds])
+    assert efforts.shape[1] == 4 and np.all(np.abs(efforts) <= rehab4.effort_limit)
+
+
+def test_vsdh_follows_a_moving_target_from_a_trajectory(rehab4):
+    """x_d(t) = end point of the reference sample; the plane from the start and final points (500 Hz)."""
+    from cable4_motion import poly4_reference, rk4
+    dt = 2e-3
+    loop = make_loop(rehab4, law='vsdh', rate_hz=1.0 / dt)
+    q0 = np.deg2rad([-30.0, 20.0, 0.0, 60.0])
+    q_inf = np.deg2rad([-60.0, 100.0, -20.0, 45.0])
+    ref = poly4_reference(q0, q_inf, duration_s=2.0)
+    x_end = rehab4.end_point(q_inf)
+    plane = PlaneConstraint(rehab4.end_point(q0), x_end)
+    q, v = q0.copy(), np.zeros(4)
+    lag, dist = [], []
+    for k in range(int(6.0 / dt)):
+        t = k * dt
+        cmd, st = loop.step(t, StateInput(q, v, t), TrajectoryInput(ref, 0.0, 0.0) if k == 0 else None)
+        q, v = rk4(rehab4, q, v, cmd.effort, dt)
+        lag.append(np.linalg.norm(rehab4.end_point(q) - rehab4.end_point(ref.sample(t + dt).q)))
+        dist.append(plane.distance(rehab4.end_point(q)))
+    print(f'moving target: max lag {1e3 * max(lag):.1f} mm, final error {1e3 * lag[-1]:.3f} mm, '
+          f'max |plane distance| {np.max(np.abs(dist)):.2e} m')
+    assert lag[-1] <= 1e-3 and st[0].level == Level.OK
+    assert np.max(np.abs(dist)) <= 1e-5
+
+
+def test_vsd_stage_in_the_loop_softens_only_the_joints_switched_on(rehab4):
+    loop = make_loop(rehab4, htf_steps=0, vsd_enabled=(True, False, False, False),
+                     ct_kp=(100.0,) * 4)
+    q = q_mid(rehab4)
+    traj = JointTrajectoryReference([0.0], [q + 0.05])
+    first, _ = loop.step(0.0, StateInput(q, np.zeros(4), 0.0), TrajectoryInput(traj, 0.0, 0.0))
+    cmd = first
+    for k in range(1, 500):                     # arm held still: the demand stays constant
+        cmd, _ = loop.step(k * DT, StateInput(q, np.zeros(4), k * DT))
+    demand = load_loop_params('rehab4')
+    law_tau = loop.tracker.step(0.0, q, np.zeros(4), q + 0.05)
+    assert first.effort[1:] == pytest.approx(law_tau[1:])          # passed through
+    np.testing.assert_allclose(cmd.effort, law_tau, rtol=1e-3)     # softened joint settles
+    assert demand.vsd_k_s == 10.0
+
+
+def test_a_non_finite_law_torque_never_reaches_the_output(rehab4):
+    loop = make_loop(rehab4, htf_steps=0)
+    q = q_mid(rehab4)
+    traj = JointTrajectoryReference([0.0, 5.0], [q, q], np.zeros((2, 4)))
+    loop.step(0.0, StateInput(q, np.zeros(4), 0.0), TrajectoryInput(traj, 0.0, 0.0))
+    loop.tracker.step = lambda *a, **k: np.full(4, np.nan)
+    cmd, st = loop.step(DT, StateInput(q, np.zeros(4), DT))
+    assert cmd.mode is Mode.HOLD and st[0].level == Level.ERROR
+    np.testing.assert_allclose(cmd.effort, rehab4.gravity_torque(q), atol=1e-9)
+    cmd, st = loop.step(2 * DT, StateInput(q, np.zeros(4), 2 * DT))
+    assert cmd.mode is Mode.HOLD and st[0].level == Level.ERROR and np.all(np.isfinite(cmd.effort))
+
+
+@pytest.mark.parametrize('robot_name', ['rehab4', 'cable4', 'industrial6'])
+def test_every_robot_default_file_builds_every_law(robot_name):
+    robot = load_robot(robot_name)
+    q = (robot.lower + robot.upper) / 2
+    for law in ('vsdh', 'pd_gravity', 'computed_torque', 'position'):
+        loop = JointControlLoop(robot, load_loop_params(robot_name, law=law))
+        cmd, st = loop.step(0.0, StateInput(q, np.zeros(robot.nq), 0.0))
+        assert st[0].level == Level.OK and cmd.mode is Mode.HOLD
+
+
+def test_bad_parameters_raise_typed_errors(rehab4):
+    from exo_controller.errors import ControllerInputError
+    with pytest.raises(ControllerInputError, match='law='):
+        make_loop(rehab4, law='impedance')
+    with pytest.raises(ControllerInputError, match='pd_gravity.kp has 3 values'):
+        make_loop(rehab4, law='pd_gravity', pd_kp=(1.0, 2.0, 3.0))
+    with pytest.raises(ControllerInputError, match='rate_hz'):
+        make_loop(rehab4, rate_hz=0.0)
+    with pytest.raises(ControllerInputError, match="unknown joint controller parameter 'gain'"):
+        from exo_controller.joint_control import LoopParams
+        LoopParams.from_mapping({'gain': 1.0})
+
+
+def test_trajectory_input_maps_the_header_stamp_onto_the_loop_clock(rehab4):
+    from exo_msgs_py.conversions import TrajectoryArrays
+    arr = TrajectoryArrays(joint_names=tuple(rehab4.joint_names), times_s=np.array([0.0, 1.0]),
+                           positions=np.zeros((2, 4)), stamp_ns=1_000_000_000_500)
+    ref = TrajectoryInput.from_arrays(arr, received_s=10.0, clock_offset_s=-990.0)
+    assert ref.start_s == pytest.approx(1000.0000005 - 990.0)
+    assert TrajectoryInput.from_arrays(replace_stamp(arr, 0), received_s=10.0).start_s == 10.0
+
+
+def replace_stamp(arr, stamp_ns):
+    from dataclasses import replace
+    return replace(arr, stamp_ns=stamp_ns)

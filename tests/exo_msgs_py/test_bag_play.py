@@ -1,0 +1,84 @@
+"""bag_play options through real processes: remap, rate, start offset, /clock, loop, fast,
+and the typed errors for a missing topic and an unknown message type."""
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from bag_helpers import joint_state_bytes
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+from exo_msgs_py import qos as exo_qos
+from exo_msgs_py.bag import BagWriter
+
+VENV_LIB = Path(sys.executable).parent.parent / 'lib' / 'exo_msgs_py'
+T0_NS = 1_700_000_000_000_000_000
+N = 100
+QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                 reliability=ReliabilityPolicy.RELIABLE)
+
+
+@pytest.fixture
+def small_bag(tmp_path) -> Path:
+    """joint_states, 100 messages at 100 Hz (1 s); seq k published at T0 + k * 10 ms."""
+    bag = tmp_path / 'small'
+    with BagWriter(bag, 'sqlite3') as w:
+        conn = w.add_topic('/joint_states', 'sensor_msgs/msg/JointState')
+        for k in range(N):
+            w.write(conn, T0_NS + k * 10_000_000, joint_state_bytes(k, T0_NS + k * 10_000_000))
+    return bag
+
+
+def _seqs(received: list) -> list:
+    return [int(m.header.frame_id) for m in received]
+
+
+@pytest.mark.ros
+def test_play_remapped_at_double_rate_from_an_offset_with_clock(ros, small_bag):
+    got = ros.subscribe(JointState, '/replayed', QOS)
+    clock = ros.subscribe(Clock, '/clock', exo_qos.CLOCK)
+    play = ros.start('exo_msgs_py', 'bag_play', args=(
+        str(small_bag), '--remap', 'joint_states:=/replayed', '--rate', '2', '--start-offset',
+        '0.5', '--clock', '200', '--wait-for-subscribers', '30'))
+    ros.wait_for(lambda: play.returncode is not None, 60.0, 'bag_play to finish')
+    assert play.returncode == 0, play.log()
+    ros.wait_for(lambda: len(got) >= N // 2, 20.0, 'the played messages')
+    assert _seqs(got) == list(range(N // 2, N))
+    assert clock, 'no /clock message'
+    stamps = [c.clock.sec * 1_000_000_000 + c.clock.nanosec for c in clock]
+    assert stamps == sorted(stamps)
+    assert T0_NS + 500_000_000 <= stamps[0] and stamps[-1] <= T0_NS + (N - 1) * 10_000_000
+
+
+@pytest.mark.ros
+def test_play_loops_as_fast_as_possible_until_stopped(ros, small_bag):
+    got = ros.subscribe(JointState, '/joint_states', QOS)
+    play = ros.start('exo_msgs_py', 'bag_play', args=(
+        str(small_bag), '--fast', '--loop', '--wait-for-subscribers', '30'))
+    ros.wait_for(lambda: len(got) >= 3 * N, 60.0, 'three loops')
+    assert play.stop(10.0) == 0, play.log()
+    seqs = _seqs(got)
+    assert seqs[:3 * N] == list(range(N)) * 3
+
+
+@pytest.mark.ros
+def test_play_errors_name_the_missing_topic_and_the_unknown_type(ros, small_bag, tmp_path):
+    out = subprocess.run([str(VENV_LIB / 'bag_play'), str(small_bag), '--topics', '/nope'],
+                         env=ros.env, capture_output=True, text=True, timeout=60)
+    assert out.returncode == 1 and "['/nope'] are not in" in out.stderr
+    bag = tmp_path / 'custom'
+    with Writer(bag, version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        conn = w.add_connection('/thing', 'foo_msgs/msg/Bar', msgdef='int32 x\n',
+                                rihs01='RIHS01_' + '1' * 64)
+        w.write(conn, T0_NS, b'\x00\x01\x00\x00\x07\x00\x00\x00')
+    out = subprocess.run([str(VENV_LIB / 'bag_play'), str(bag)], env=ros.env,
+                         capture_output=True, text=True, timeout=60)
+    assert out.returncode == 1 and "'foo_msgs/msg/Bar' cannot be imported" in out.stderr
+    out = subprocess.run([str(VENV_LIB / 'bag_play'), str(tmp_path / 'absent')], env=ros.env,
+                         capture_output=True, text=True, timeout=60)
+    assert out.returncode == 1 and 'does not exist' in out.stderr
