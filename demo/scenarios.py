@@ -111,6 +111,11 @@ def run(scenario: Scenario, out_dir: Path, progress: Callable[[str], None] = pri
                              args=('-o', str(bag), *scenario.record), name='bag_record')
         ros.wait_for(lambda: all(ros.node.count_subscribers(t) > before[t] for t in scenario.record),
                      60.0, 'the recorder to subscribe to every recorded topic')
+        # enable only once the bridge's command stream flows, or its watchdog trips at once
+        command_topic = topics.CABLE_COMMAND if 'cable_allocator' in scenario.nodes \
+            else topics.JOINT_COMMAND
+        commands = ros.subscribe(JointState, command_topic, qos.COMMAND)
+        ros.wait_for(lambda: len(commands) >= 20, 60.0, f'a steady {command_topic} stream')
         ok = ros.call_service(Trigger, 'hardware_bridge/enable', timeout_s=30.0)
         if not ok.success:
             raise RuntimeError(f'{scenario.name}: enable failed: {ok.message}')

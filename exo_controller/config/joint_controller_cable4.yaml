@@ -26,6 +26,8 @@
     computed_torque:
       kp: [100.0, 100.0, 100.0, 100.0]
       kd: [20.0, 20.0, 20.0, 20.0]
+      ki: [300.0, 300.0, 300.0, 300.0]   # [1/s^3] integral against unmodelled friction (< kp kd)
+      integral_limit: 0.1          # [rad s] anti-windup per joint
     hold:
       kp: [30.0, 30.0, 20.0, 10.0]
       kd: [3.0, 3.0, 2.0, 1.0]

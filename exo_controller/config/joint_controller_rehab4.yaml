@@ -41,6 +41,8 @@
     computed_torque:               # paper 002 Eq. 11: kp = w^2, kd = 2 w (w = 10 rad/s)
       kp: [100.0, 100.0, 100.0, 100.0]
       kd: [20.0, 20.0, 20.0, 20.0]
+      ki: [300.0, 300.0, 300.0, 300.0]   # [1/s^3] integral against unmodelled friction (< kp kd)
+      integral_limit: 0.1          # [rad s] anti-windup per joint
     hold:                          # safe law: hold the latched position + gravity
       kp: [40.0, 40.0, 20.0, 20.0]
       kd: [4.0, 4.0, 2.0, 2.0]

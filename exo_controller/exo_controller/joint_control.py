@@ -79,6 +79,8 @@ class LoopParams:
     pd_kd: Sequence[float] = (10.0,)
     ct_kp: Sequence[float] = (100.0,)
     ct_kd: Sequence[float] = (20.0,)
+    ct_ki: Sequence[float] = (0.0,)
+    ct_integral_limit_rad_s: float = 0.05
     vsdh_damping: Sequence[float] = (2.0,)
     vsdh_stiffness: Sequence[float] = (400.0, 400.0, 400.0)
     lambda_mode: str = 'constraint'
@@ -119,6 +121,7 @@ PARAMETERS = {
     'law': 'law',
     'pd_gravity.kp': 'pd_kp', 'pd_gravity.kd': 'pd_kd',
     'computed_torque.kp': 'ct_kp', 'computed_torque.kd': 'ct_kd',
+    'computed_torque.ki': 'ct_ki', 'computed_torque.integral_limit': 'ct_integral_limit_rad_s',
     'vsdh.damping': 'vsdh_damping', 'vsdh.stiffness': 'vsdh_stiffness',
     'vsdh.lambda_mode': 'lambda_mode', 'vsdh.lambda_gain': 'lambda_gain',
     'vsdh.plane_omega': 'plane_omega_rad_s', 'vsdh.plane_zeta': 'plane_zeta',
@@ -273,7 +276,9 @@ class JointControlLoop:
                                      sample_period_s=period)
         elif self.law is Law.COMPUTED_TORQUE:
             self.tracker = ComputedTorque(robot, _robot_array(params.ct_kp, n, 'computed_torque.kp'),
-                                          _robot_array(params.ct_kd, n, 'computed_torque.kd'))
+                                          _robot_array(params.ct_kd, n, 'computed_torque.kd'),
+                                          _robot_array(params.ct_ki, n, 'computed_torque.ki'),
+                                          params.ct_integral_limit_rad_s)
         self.stream = PositionStream(robot, params.stream_rate_hz) if self.law is Law.POSITION else None
         vsd_on = np.asarray(params.vsd_enabled, dtype=bool).reshape(-1)
         if vsd_on.size == 1:
@@ -298,6 +303,7 @@ class JointControlLoop:
         self._last_step_s: Optional[float] = None
         self._last_output: Optional[np.ndarray] = None
         self._was_state_fault = True
+        self._tracked_ref = None
 
     # -- inputs --------------------------------------------------------------------------
     def set_state(self, state: StateInput) -> None:
@@ -484,6 +490,9 @@ class JointControlLoop:
                 values['plane_distance_m'] = f'{self.vsdh.last.plane_distance_m:.3e}'
             values['goal_error_m'] = f'{float(np.linalg.norm(self.vsdh.last.dx)):.3e}'
         else:
+            if (entering or self._ref is not self._tracked_ref) and hasattr(self.tracker, 'reset'):
+                self.tracker.reset()
+            self._tracked_ref = self._ref
             tau = self.tracker.step(now_s, q, v, *target)
         if not np.all(np.isfinite(tau)):
             problems.append('law produced a non-finite torque: holding')

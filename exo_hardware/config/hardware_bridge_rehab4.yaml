@@ -17,7 +17,7 @@ hardware_bridge:
       heartbeat_ms: 100
     emulate: false                # true only with interface virtual: EPOS4 emulators in-process
     drive_table: ''               # '' = config/epos4_rehab4.yaml of exo_hardware
-    initial_positions: [0.0, 0.0, 0.0, 0.1]   # sim start posture [rad], URDF joint order
+    initial_positions: [0.0, 0.0, 0.0, 0.1]   # [rad] URDF order: start of the sim or emulated arm; real drives: ignored
     sim:
       physics_hz: 2000.0          # integration rate, >= 1000
       damping: 0.5                # [N m s/rad] viscous, every joint

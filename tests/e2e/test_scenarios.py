@@ -81,13 +81,21 @@ def test_bridge_holds_when_the_controller_dies(ros):
     ros.wait_for(lambda: ros.node.count_publishers(topics.JOINT_COMMAND) >= 1, 60.0,
                  'the controller to publish')
     assert ros.call_service(Trigger, 'hardware_bridge/enable').success
+    from exo_msgs_py.conversions import array_to_point_stamped
+    goal = ros.node.create_publisher(type(array_to_point_stamped([0, 0, 0])), topics.GOAL_POINT,
+                                     qos.GOAL)
+    ros.wait_for(lambda: goal.get_subscription_count() >= 1, 30.0, 'the controller on goal_point')
+    goal.publish(array_to_point_stamped(scenarios.X_D_001))
+    q0 = np.array(states[-1].position)
+    ros.wait_for(lambda: np.abs(np.array(states[-1].position) - q0).max() > 0.05, 30.0,
+                 'the arm to move toward the goal')
     controller = next(p for p in ros.processes if p.name == 'joint_controller')
     controller.expect_exit = True
     controller.send_signal(signal.SIGKILL)
 
     def watchdog_reported():
-        return any('watchdog' in st.message or 'no valid command' in st.message
-                   for d in diags for st in d.status if st.name.startswith('hardware_bridge'))
+        return any(st.name == 'hardware_bridge: watchdog' and st.level[0] >= 1
+                   for d in diags for st in d.status)
     ros.wait_for(watchdog_reported, 30.0, 'the bridge to report the command watchdog')
     held = len(states)
     ros.wait_for(lambda: len(states) >= held + 100, 30.0, '100 more joint states')

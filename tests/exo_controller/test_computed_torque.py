@@ -43,3 +43,36 @@ def test_computed_torque_is_exact_inverse_dynamics(robot):
         a = robot.forward_dynamics(q, v, law.step(0.0, q, v, q_d, v_d, a_d))
         e, e_dot = q - q_d, v - v_d
         np.testing.assert_allclose(a - a_d, -20.0 * e_dot - 100.0 * e, atol=1e-8)
+
+
+def test_integral_removes_the_steady_error_that_unmodelled_friction_leaves():
+    """A constant friction torque the model does not know: the PD part alone leaves an error."""
+    from exo_controller.computed_torque import ComputedTorque
+    from exo_description import load_robot
+    robot = load_robot('rehab4')
+    q_d = np.radians([-40.0, 40.0, 10.0, 70.0])
+    friction = np.array([0.3, -0.3, 0.3, 0.2])   # [N m] opposing, unknown to the controller
+
+    def settle(ki):
+        law = ComputedTorque(robot, kp=[100.0] * 4, kd=[20.0] * 4, ki=[ki] * 4,
+                             integral_limit_rad_s=0.5)
+        q, v, dt = np.radians([-30.0, 20.0, 0.0, 60.0]), np.zeros(4), 1e-3
+        for k in range(6000):
+            tau = law.step(k * dt, q, v, q_d)
+            a = robot.forward_dynamics(q, v, tau - friction)
+            v = v + dt * a
+            q = q + dt * v
+        return np.abs(q - q_d).max()
+
+    without, with_integral = settle(0.0), settle(300.0)
+    print(f'steady error without / with the integral: {without:.2e} / {with_integral:.2e} rad')
+    assert without > 1e-3
+    assert with_integral < 1e-2 * without
+
+
+def test_integral_gain_must_keep_the_error_dynamics_stable():
+    from exo_controller.computed_torque import ComputedTorque
+    from exo_controller.errors import ControllerInputError
+    from exo_description import load_robot
+    with pytest.raises(ControllerInputError, match='must be < kp \\* kd'):
+        ComputedTorque(load_robot('rehab4'), kp=[100.0] * 4, kd=[20.0] * 4, ki=[2500.0] * 4)

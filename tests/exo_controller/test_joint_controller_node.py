@@ -327,7 +327,7 @@ def test_vsdh_follows_a_moving_target_from_a_trajectory(rehab4):
 
 def test_vsd_stage_in_the_loop_softens_only_the_joints_switched_on(rehab4):
     loop = make_loop(rehab4, htf_steps=0, vsd_enabled=(True, False, False, False),
-                     ct_kp=(100.0,) * 4)
+                     ct_kp=(100.0,) * 4, ct_ki=(0.0,) * 4)   # no integral: a constant demand
     q = q_mid(rehab4)
     traj = JointTrajectoryReference([0.0], [q + 0.05])
     first, _ = loop.step(0.0, StateInput(q, np.zeros(4), 0.0), TrajectoryInput(traj, 0.0, 0.0))

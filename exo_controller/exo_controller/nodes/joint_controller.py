@@ -38,6 +38,9 @@ DESCRIPTIONS = {
     'pd_gravity.kd': 'PD+gravity derivative gains per joint [N m s/rad]',
     'computed_torque.kp': 'computed-torque proportional gains per joint [1/s^2] (paper 002 Eq. 11)',
     'computed_torque.kd': 'computed-torque derivative gains per joint [1/s]',
+    'computed_torque.ki': 'computed-torque integral gains per joint [1/s^3] (0 = off; < kp kd)',
+    'computed_torque.integral_limit': 'computed-torque anti-windup: |integral of the error| '
+                                      'per joint [rad s]',
     'vsdh.damping': 'VSDH joint damping C per joint [N m s/rad] (paper 001 Eq. 19)',
     'vsdh.stiffness': 'VSDH stiffness K: 3 values Cartesian [N/m] or one per joint (joint side)',
     'vsdh.lambda_mode': 'VSDH plane term: constraint (default), penalty, constant, none (Eq. 51)',

@@ -8,7 +8,7 @@ hardware_bridge:
     robot: industrial6
     mode: sim
     rate_hz: 200.0
-    command_timeout: 0.25
+    command_timeout: 0.5           # [s] generous: the demo shares two cores with everything
     initial_positions: [0.471238898, 0.628318531, 0.0, 1.256637061, -0.628318531, 0.942477796]
     sim:
       damping: 0.0
@@ -16,6 +16,7 @@ hardware_bridge:
 joint_controller:
   ros__parameters:
     robot: industrial6
+    command_timeout: 0.5
     law: computed_torque
     rate_hz: 200.0
 planner:

@@ -20,6 +20,7 @@ hardware_bridge:
 joint_controller:
   ros__parameters:
     robot: industrial6
+    command_timeout: 0.5
     law: position
     rate_hz: 100.0
     stream_rate_hz: 20.0          # paper 000: joint angles renewed at 20 Hz

@@ -8,11 +8,12 @@ hardware_bridge:
     robot: rehab4
     mode: sim
     rate_hz: 200.0
-    command_timeout: 0.25
+    command_timeout: 0.5           # [s] generous: the demo shares two cores with everything
     initial_positions: [-0.523598776, 0.349065850, 0.0, 1.047197551]
 joint_controller:
   ros__parameters:
     robot: rehab4
+    command_timeout: 0.5
     law: vsdh
     rate_hz: 200.0
     vsdh:

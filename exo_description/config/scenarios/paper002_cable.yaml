@@ -8,17 +8,19 @@ hardware_bridge:
     robot: cable4
     mode: sim
     rate_hz: 200.0
-    command_timeout: 0.25
+    command_timeout: 0.5           # [s] generous: the demo shares two cores with everything
     initial_positions: [1.05812, 0.632265, 0.809743, 0.488101]
 joint_controller:
   ros__parameters:
     robot: cable4
+    command_timeout: 0.5
     law: computed_torque
     rate_hz: 200.0
 cable_allocator:
   ros__parameters:
     robot: cable4
     method: min_norm
+    input_timeout_s: 0.5
 planner:
   ros__parameters:
     robot: cable4

@@ -66,6 +66,8 @@ PARAMETERS = {
     'feasibility.t_min': (-1.0, 'cable tension lower bound [N]; < 0 = the robot\'s own'),
     'feasibility.t_max': (-1.0, 'cable tension upper bound [N]; < 0 = the robot\'s own'),
     'max_start_offset_m': (0.01, 'largest distance [m] of a path start from the end point'),
+    'start_delay_s': (0.5, 'a plan is due this long after it is published [s] (its header stamp), '
+                           'so that a controller has it before its first point'),
     'joint_state_timeout_s': (2.0, 'a start joint state older than this is stale [s]; 0 = never'),
     'circle.radius_m': (0.10, 'radius of the ~/plan_circle circle [m]'),
     'circle.plane': ('xy', 'plane of the circle: xy | xz | yz'),
@@ -88,6 +90,9 @@ class PlannerNode(Node):
         self.robot = load_robot(p['robot'])
         self.frame_id = p['frame_id']
         self.state_timeout_s = float(p['joint_state_timeout_s'])
+        self.start_delay_ns = int(round(float(p['start_delay_s']) * 1e9))
+        if not 0 <= self.start_delay_ns <= 10_000_000_000:
+            raise PlannerInputError(f"start_delay_s={p['start_delay_s']} must be in [0, 10] s")
         centre = list(p['circle.centre'])
         config = PlannerConfig(
             method=p['method'],
@@ -218,7 +223,7 @@ class PlannerNode(Node):
         if not plan.ok:
             return self._reject(goal, f'{plan.status.value}: {plan.message}', values)
         try:
-            stamp_ns = self.get_clock().now().nanoseconds
+            stamp_ns = self.get_clock().now().nanoseconds + self.start_delay_ns
             traj = arrays_to_trajectory(plan.joint_names, plan.times_s, plan.positions,
                                         plan.velocities, plan.accelerations, stamp_ns=stamp_ns)
             path = arrays_to_path(plan.times_s, plan.end_points, self.frame_id, stamp_ns)
