@@ -10,6 +10,9 @@ hardware_bridge:
     rate_hz: 200.0
     command_timeout: 0.5           # [s] generous: the demo shares two cores with everything
     initial_positions: [1.05812, 0.632265, 0.809743, 0.488101]
+    sim:                          # cable-driven joints carry no gearbox: little joint friction
+      damping: 0.05               # [N m s/rad]
+      coulomb: 0.02               # [N m]
 joint_controller:
   ros__parameters:
     robot: cable4
