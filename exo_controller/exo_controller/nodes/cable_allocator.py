@@ -249,6 +249,10 @@ def main(args=None) -> None:
         import sys
         print(f'{_NAME}: {err}', file=sys.stderr)
         raise SystemExit(1) from None
+    except RuntimeError:
+        if rclpy.ok():
+            raise
+        # a take interrupted by the shutdown signal (rclpy raises while the context closes)
     finally:
         if node is not None:
             node.destroy_node()

@@ -200,6 +200,10 @@ def main(args=None) -> None:
     except ExoError as err:         # bad parameters at start: a clear reason, exit code 2
         rclpy.logging.get_logger('joint_controller').fatal(f'cannot start: {err}')
         raise SystemExit(2) from None
+    except RuntimeError:
+        if rclpy.ok():
+            raise
+        # a take interrupted by the shutdown signal (rclpy raises while the context closes)
     finally:
         if node is not None:
             node.destroy_node()
