@@ -4,6 +4,8 @@
   controller needs, so reliable with a short history and volatile durability;
 - commands (`joint_command`, `cable_command`): reliable, a short history so a recorder sees
   every sample; consumers act on the latest value only;
+- `LATEST` is for a consumer that acts on the newest sample only and whose callback is slow
+  (e.g. a QP per command): depth 1, so a backlog is dropped instead of worked off late;
 - plans and goals (`joint_trajectory`, `goal_*`, `planned_path`): reliable, transient local so a
   late controller still gets the plan that is in force;
 - the description: reliable, transient local, depth 1 (like robot_state_publisher);
@@ -13,12 +15,14 @@ from __future__ import annotations
 
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
 
-__all__ = ['STATE', 'COMMAND', 'PLAN', 'GOAL', 'DESCRIPTION', 'DIAGNOSTICS', 'CLOCK']
+__all__ = ['STATE', 'COMMAND', 'LATEST', 'PLAN', 'GOAL', 'DESCRIPTION', 'DIAGNOSTICS', 'CLOCK']
 
 STATE = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 COMMAND = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                      reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+LATEST = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 PLAN = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                   reliability=ReliabilityPolicy.RELIABLE,
                   durability=DurabilityPolicy.TRANSIENT_LOCAL)

@@ -76,8 +76,9 @@ class CableAllocatorNode(Node):
         self._last_error = ''
         self._pub = self.create_publisher(JointState, topics.CABLE_COMMAND, qos.COMMAND)
         self._diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.DIAGNOSTICS)
-        self.create_subscription(JointState, topics.JOINT_STATES, self._on_state, qos.STATE)
-        self.create_subscription(JointState, topics.JOINT_COMMAND, self._on_command, qos.COMMAND)
+        # newest samples only: a backlog of torque commands would be allocated late
+        self.create_subscription(JointState, topics.JOINT_STATES, self._on_state, qos.LATEST)
+        self.create_subscription(JointState, topics.JOINT_COMMAND, self._on_command, qos.LATEST)
         self.create_timer(1.0 / p['rate_hz'], self._on_watchdog)
         self.create_timer(1.0 / p['diagnostics_rate_hz'], self._publish_diagnostics)
         self.get_logger().info(

@@ -10,15 +10,19 @@ hardware_bridge:
     rate_hz: 200.0
     command_timeout: 0.5           # [s] generous: the demo shares two cores with everything
     initial_positions: [1.05812, 0.632265, 0.809743, 0.488101]
-    sim:                          # cable-driven joints carry no gearbox: little joint friction
-      damping: 0.05               # [N m s/rad]
-      coulomb: 0.02               # [N m]
+    sim:                          # no gearbox in the joints; the damping is the arm's tissue
+      damping: 0.3                # [N m s/rad]
+      coulomb: 0.05               # [N m]
 joint_controller:
   ros__parameters:
     robot: cable4
     command_timeout: 0.5
     law: computed_torque
     rate_hz: 200.0
+    computed_torque:              # stiffer than the robot default: the cables' tension makes a
+      kp: [400.0, 400.0, 400.0, 400.0]    # geometric stiffness the model does not know, and the
+      kd: [40.0, 40.0, 40.0, 40.0]        # light shoulder rotation needs D kp above it
+      ki: [1000.0, 1000.0, 1000.0, 1000.0]
 cable_allocator:
   ros__parameters:
     robot: cable4
