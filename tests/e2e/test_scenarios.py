@@ -53,7 +53,7 @@ def test_paper001_vsdh_reaches_the_target_and_keeps_the_plane(out_dir):
     assert v['plane_distance_max_mm'] < 10.0
 
 
-def test_paper002_tensions_stay_in_bounds_and_arm_tracks(out_dir):
+def test_paper002_tensions_from_the_allocator_stay_in_bounds(out_dir):
     run = _run('paper002_min_norm', out_dir)
     f = analysis.cables(run, 'cable4').values
     print(f)

@@ -92,11 +92,13 @@ def test_allocator_follows_valid_commands_and_never_uses_bad_or_stale_ones(ros, 
            command(ros, robot, tau_bad, names=['a', 'b', 'c', 'd']),        # unknown names
            command(ros, robot, [tau_bad[0], np.inf, 0.0, 0.0])]
     start = len(cables)
-    for msg in bad:
+    # one at a time: the allocator keeps only the newest command (qos.LATEST), so a burst
+    # would be thinned before it is judged; each one must be counted as rejected
+    for k, msg in enumerate(bad, 1):
         cmd_pub.publish(msg)
-    ros.wait_for(lambda: (s := last_status(diags)) is not None
-                 and int(s.values['rejected']) >= rejected_before + len(bad),
-                 30.0, 'every bad command rejected')
+        ros.wait_for(lambda: (s := last_status(diags)) is not None
+                     and int(s.values['rejected']) >= rejected_before + k,
+                     30.0, f'bad command {k} rejected')
     # the valid command times out -> hold tensions again, never the bad command's tensions
     ros.wait_for(lambda: any(np.allclose(t, hold_t, atol=1e-4) for t in tensions(cables[start:], robot)),
                  30.0, 'hold tensions after the last valid command timed out')

@@ -153,11 +153,13 @@ def test_safety_lowers_the_largest_index_along_the_paper_motion(placed_robot):
     assert r_sf.max() <= 0.9 * r_mn.max()                             # largest index over the motion
 
 
-@pytest.mark.xfail(strict=False, reason='on cable4 the elbow-force index |f_e| / 20 N (about 6.6) '
-                   'dominates the shoulder-force index |f_s| / 100 N (about 2), unlike the paper; '
-                   'Eq. 13 then lowers the elbow force (6.6 -> 3.8) by shifting load to the '
-                   'shoulder cables, which raises the shoulder-force index (2.0 -> 3.8)')
 def test_safety_lowers_the_max_shoulder_force_index_by_ten_percent(placed_robot):
+    """Paper 002 Sec. V: Eq. 13 lowers the largest shoulder force of the motion by 10-50 %.
+
+    Needs the elbow cables' forearm points off the flexion plane (cable4_geometry.yaml): in the
+    plane, the elbow moment normal to the flexion axis does not depend on T and bounds the
+    min-max from below, so Eq. 13 need not lower the shoulder force at all.
+    """
     robot = placed_robot
     model = ReactionModel(robot)
     mn, sf = TensionAllocator(robot, 'min_norm'), TensionAllocator(robot, 'safety')
@@ -166,6 +168,7 @@ def test_safety_lowers_the_max_shoulder_force_index_by_ten_percent(placed_robot)
     for k in range(0, SAMPLES, 5):
         tau = robot.inverse_dynamics(q[k], qd[k], qdd[k])
         a, b = mn.allocate(q[k], tau, qd[k], qdd[k]), sf.allocate(q[k], tau, qd[k], qdd[k])
+        assert a.feasible and b.feasible
         fs_mn.append(model.reactions(q[k], qd[k], qdd[k], a.tensions_n).safety_indices[0])
         fs_sf.append(model.reactions(q[k], qd[k], qdd[k], b.tensions_n).safety_indices[0])
     assert max(fs_sf) <= 0.9 * max(fs_mn)

@@ -18,14 +18,13 @@ from pathlib import Path
 from typing import Optional
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from exo_msgs_py import qos, topics
+from exo_msgs_py.node import spin
 from exo_msgs_py.conversions import (Level, Status, arrays_to_joint_state, joint_state_to_arrays,
                                      statuses_to_diagnostic_array)
 from exo_msgs_py.errors import ExoError, MessageError
@@ -239,25 +238,7 @@ def _load_defaults() -> dict:
 
 
 def main(args=None) -> None:
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = CableAllocatorNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ExoError, ValueError) as err:
-        import sys
-        print(f'{_NAME}: {err}', file=sys.stderr)
-        raise SystemExit(1) from None
-    except RuntimeError:
-        if rclpy.ok():
-            raise
-        # a take interrupted by the shutdown signal (rclpy raises while the context closes)
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    spin(CableAllocatorNode, _NAME, args, start_errors=(ExoError, ValueError), exit_code=1)
 
 
 if __name__ == '__main__':

@@ -12,16 +12,15 @@ from __future__ import annotations
 
 import time
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from exo_msgs_py import qos, topics
+from exo_msgs_py.node import spin
 from exo_msgs_py.conversions import (Level, Status, arrays_to_joint_state, joint_state_to_arrays,
                                      point_stamped_to_array, statuses_to_diagnostic_array,
                                      trajectory_to_arrays)
@@ -190,24 +189,7 @@ class JointController(Node):
 
 
 def main(args=None) -> None:
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = JointController()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ExoError as err:         # bad parameters at start: a clear reason, exit code 2
-        rclpy.logging.get_logger('joint_controller').fatal(f'cannot start: {err}')
-        raise SystemExit(2) from None
-    except RuntimeError:
-        if rclpy.ok():
-            raise
-        # a take interrupted by the shutdown signal (rclpy raises while the context closes)
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    spin(JointController, 'joint_controller', args, start_errors=(ExoError,), exit_code=2)
 
 
 if __name__ == '__main__':

@@ -13,11 +13,9 @@ from __future__ import annotations
 import time
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Point
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import ColorRGBA, String
@@ -25,6 +23,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from exo_description import ModelError, load_robot
 from exo_msgs_py import qos, topics
+from exo_msgs_py.node import spin
 from exo_msgs_py.conversions import (Level, Status, joint_state_to_arrays,
                                      statuses_to_diagnostic_array)
 from exo_msgs_py.errors import MessageError
@@ -134,20 +133,7 @@ class DescriptionPublisher(Node):
 
 
 def main(args=None) -> None:
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = DescriptionPublisher()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ModelError as err:
-        rclpy.logging.get_logger('description_publisher').fatal(f'cannot load the robot: {err}')
-        raise SystemExit(1) from err
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    spin(DescriptionPublisher, 'description_publisher', args, start_errors=(ModelError,), exit_code=1)
 
 
 if __name__ == '__main__':

@@ -18,9 +18,9 @@ from pathlib import Path as FsPath
 from typing import Optional
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from exo_msgs_py import qos, topics
+from exo_msgs_py.node import spin
 from exo_msgs_py.conversions import (Level, Status, arrays_to_path, arrays_to_trajectory,
                                      joint_state_to_arrays, path_to_arrays,
                                      point_stamped_to_array, statuses_to_diagnostic_array)
@@ -28,7 +28,6 @@ from exo_msgs_py.errors import ExoError
 from geometry_msgs.msg import PointStamped
 from nav_msgs.msg import Path
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
@@ -263,24 +262,7 @@ def config_dir() -> FsPath:
 
 
 def main(args=None) -> None:
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = PlannerNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ExoError as err:         # bad parameters at start: a clear reason, exit code 2
-        rclpy.logging.get_logger(_NAME).fatal(f'cannot start: {err}')
-        raise SystemExit(2) from None
-    except RuntimeError:
-        if rclpy.ok():
-            raise
-        # a take interrupted by the shutdown signal (rclpy raises while the context closes)
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    spin(PlannerNode, _NAME, args, start_errors=(ExoError,), exit_code=2)
 
 
 if __name__ == '__main__':

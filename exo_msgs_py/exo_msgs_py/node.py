@@ -1,0 +1,43 @@
+"""The suite's Jazzy node skeleton in one place: init, spin, clean shutdown, start-up errors.
+
+`rclpy.init` / `rclpy.spin` / `destroy_node` / `try_shutdown`, with Ctrl-C and external
+shutdown as a normal end, a start-up error (bad parameter, unknown robot) as a fatal log line
+and an exit code instead of a traceback, and the RuntimeError rclpy raises when a take is
+interrupted by the shutdown signal treated as the end it is.
+"""
+from __future__ import annotations
+
+from typing import Callable, Optional, Sequence, Tuple, Type
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+
+from .errors import ExoError
+
+__all__ = ['spin']
+
+
+def spin(factory: Callable[[], Node], name: str, args: Optional[Sequence[str]] = None,
+         start_errors: Tuple[Type[BaseException], ...] = (ExoError,),
+         exit_code: int = 1) -> None:
+    """Build the node with `factory` and spin it until shutdown; exit `exit_code` on a start error."""
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = factory()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except start_errors as err:
+        if node is not None or not rclpy.ok():
+            raise
+        rclpy.logging.get_logger(name).fatal(f'cannot start: {err}')
+        raise SystemExit(exit_code) from None
+    except RuntimeError:
+        if rclpy.ok():
+            raise
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
