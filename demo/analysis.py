@@ -95,7 +95,9 @@ def reach(run: RunData, robot_name: str, x_d) -> Figures:
     s = np.clip((x - x0) @ seg / (seg @ seg), 0.0, 1.0)
     line_dev = np.linalg.norm(x - (x0 + np.outer(s, seg)), axis=1)
     err = np.linalg.norm(x - xd, axis=1)
-    t = js.stamp_s - js.stamp_s[0]
+    moved = np.flatnonzero(np.linalg.norm(x - x0, axis=1) > 5e-4)
+    onset = js.stamp_s[moved[0]] if moved.size else js.stamp_s[0]
+    t = js.stamp_s - onset                  # time since the end point started to move
     f = Figures()
     f.values['final_error_mm'] = float(err[-1] * 1e3)
     f.values['plane_distance_max_mm'] = float(np.abs(plane).max() * 1e3)
@@ -104,6 +106,8 @@ def reach(run: RunData, robot_name: str, x_d) -> Figures:
     f.values['path_length_ratio'] = path_len / float(np.linalg.norm(seg))
     within = np.flatnonzero(err <= 1e-3)
     f.values['time_to_1mm_s'] = float(t[within[0]]) if within.size else float('nan')
+    f.values['time_to_5mm_s'] = (float(t[np.flatnonzero(err <= 5e-3)[0]])
+                                 if np.any(err <= 5e-3) else float('nan'))
     f.series.update(t=t, x=x, err=err, plane=plane, q=js.position)
     return f
 
@@ -139,6 +143,19 @@ def cables(run: RunData, robot_name: str) -> Figures:
     sel = inside
     f.values['shoulder_force_index_max'] = float(idx[sel, 0].max())
     f.values['safety_index_max'] = float(idx[sel].max())
+    # both allocation methods on this run's recorded motion (same q, qd, qdd), every 5th sample
+    from exo_controller.tension import TensionAllocator
+    alloc = {m: TensionAllocator(robot, method=m) for m in ('min_norm', 'safety')}
+    offline = {m: [] for m in alloc}
+    for i in np.flatnonzero(sel)[::5]:
+        tau = robot.inverse_dynamics(js.position[i], qd[i], qdd[i])
+        for m, a in alloc.items():
+            res = a.allocate(js.position[i], tau)
+            offline[m].append(model.reactions(js.position[i], qd[i], qdd[i],
+                                              res.tensions_n).safety_indices[0])
+    if offline['min_norm']:
+        f.values['offline_shoulder_index_min_norm'] = float(np.max(offline['min_norm']))
+        f.values['offline_shoulder_index_safety'] = float(np.max(offline['safety']))
     f.series.update(t_cmd=t_cmd - js.stamp_s[0], tensions=tens, safety=idx, t_js=t - js.stamp_s[0],
                     inside=inside, t_rel=t_rel)
     return f

@@ -79,8 +79,9 @@ def plot_paper001(results: dict, x_d, out: Path) -> list:
     ax3.plot([x0[0], x_d[0]], [x0[2], x_d[2]], [x0[1], x_d[1]], 'k:', label='straight line B-B\'')
     ax3.set(xlabel='x [m]', ylabel='z [m]', zlabel='y (up) [m]', title='end point B')
     ax3.legend(fontsize=7)
-    ax_e.set(xlabel='time [s]', ylabel='|x - x_d| [mm]', title='distance to the target')
-    ax_p.set(xlabel='time [s]', ylabel='distance from plane O-B-B\' [mm]',
+    ax_e.set(xlabel='time since motion onset [s]', ylabel='|x - x_d| [mm]',
+             title='distance to the target')
+    ax_p.set(xlabel='time since motion onset [s]', ylabel='distance from plane O-B-B\' [mm]',
              title='plane constraint')
     for x in (ax_e, ax_p):
         x.grid(True, alpha=0.3)

@@ -62,17 +62,22 @@ def table_rows(figs: dict) -> list:
                      f'{pe.values["tracking_error_max_mm"]:.2f} / '
                      f'{pe.values["tracking_error_after_1s_mm"]:.2f} mm',
                      'plan ~1e-10 m after 1 s (kinematic)'))
-    for key, label in (('paper001_sndf', 'SNDF + computed torque (Eq. 50)'),
-                       ('paper001_vsdh_none', 'VSDH without constraint (Eq. 51)'),
-                       ('paper001_vsdh_constraint', 'VSDH with constraint (Eq. 19)')):
+    for key, label, paper in (
+            ('paper001_sndf', 'SNDF + computed torque (Eq. 50)',
+             'target reached (Fig. 11); joint-space plan, not in the plane'),
+            ('paper001_vsdh_none', 'VSDH without constraint (Eq. 51)',
+             'target reached; self-motion leaves the plane (Fig. 13)'),
+            ('paper001_vsdh_constraint', 'VSDH with constraint (Eq. 19)',
+             'target reached; path kept in the plane, closely rectilinear (Fig. 17)')):
         f = figs.get(key)
         if f is None:
             continue
         v = f.values
         rows.append((f'001 {label}', 'final error / max plane distance / max line deviation',
                      f'{v["final_error_mm"]:.2f} / {v["plane_distance_max_mm"]:.3f} / '
-                     f'{v["line_deviation_max_mm"]:.1f} mm',
-                     'target reached; Eq. 19 keeps the plane, path closely rectilinear'))
+                     f'{v["line_deviation_max_mm"]:.1f} mm', paper))
+        rows.append((f'001 {label}', 'time from motion onset to 5 mm from the target',
+                     f'{v["time_to_5mm_s"]:.2f} s', '-'))
     mn, sf = figs.get('paper002_min_norm'), figs.get('paper002_safety')
     for key, f in (('min_norm', mn), ('safety', sf)):
         if f is None:
@@ -82,15 +87,21 @@ def table_rows(figs: dict) -> list:
                      f'{v["tension_min_n"]:.1f}..{v["tension_max_n"]:.1f} N '
                      f'({v["tension_bound_min_n"]:.0f}..{v["tension_bound_max_n"]:.0f}) / '
                      f'{"yes" if v["tensions_within_bounds"] else "NO"}', '0 <= T <= Tmax'))
+        diverged = ' (diverged, see README limitations)' if v['joint_error_max_rad'] > 0.1 else ''
         rows.append((f'002 cable4, {key}', 'joint tracking error max / end-point error max',
-                     f'{v["joint_error_max_rad"]:.4f} rad / {v["tracking_error_max_mm"]:.2f} mm',
-                     'tracks (Fig. 8)'))
+                     f'{v["joint_error_max_rad"]:.4f} rad / {v["tracking_error_max_mm"]:.2f} mm'
+                     f'{diverged}', 'tracks (Fig. 8)'))
         rows.append((f'002 cable4, {key}', 'max shoulder-force safety index',
                      f'{v["shoulder_force_index_max"]:.3f}', '-'))
     if mn is not None and sf is not None:
         a, b = mn.values['shoulder_force_index_max'], sf.values['shoulder_force_index_max']
-        rows.append(('002 cable4', 'shoulder-force index reduction, safety vs min_norm',
+        rows.append(('002 cable4', 'shoulder-force index reduction, safety vs min_norm runs',
                      f'{100 * (1 - b / a):.1f} %', '10-50 %'))
+    if mn is not None and 'offline_shoulder_index_safety' in mn.values:
+        a = mn.values['offline_shoulder_index_min_norm']
+        b = mn.values['offline_shoulder_index_safety']
+        rows.append(('002 cable4', 'same, both methods on the min_norm run\'s recorded motion',
+                     f'{a:.3f} -> {b:.3f} ({100 * (1 - b / a):.1f} %)', '10-50 %'))
     sim = figs.get('paper000_xz_pe')
     for mode in ('ppm', 'csp'):
         f = figs.get(f'can_{mode}')

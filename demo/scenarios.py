@@ -242,7 +242,7 @@ def scenarios(short: bool = False) -> list:
     out.append(Scenario(
         name='paper001_sndf', group='paper001', title='SNDF + computed torque (Eq. 50)',
         params_file='paper001_reach.yaml', nodes=SIM_NODES, trigger='goal_joint',
-        goal_joint=Q_INF_001, motion_s=1.0,
+        goal_joint=Q_INF_001, motion_s=2.0,
         overrides={'joint_controller': {'law': 'computed_torque'}}))
     for mode, title in (('none', 'VSDH without the plane constraint (Eq. 51)'),
                         ('constraint', 'VSDH with the plane constraint (Eq. 19)')):
