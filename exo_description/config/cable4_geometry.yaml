@@ -7,30 +7,26 @@
 # l1 = 0.32 m, forearm l2 = 0.26 m). Every point is in the named URDF link's frame [m]; at q = 0
 # all link frames are parallel to base_link (upper_arm at the shoulder centre, forearm at the
 # elbow, both pointing down -y; "front" is -x, "outer" is +z).
-# How the numbers were chosen: the upper-arm cuff, the elbow eyelets and the forearm points along
-# the arm come from a random search (seeded, 200 trials) over cuff height and radius, cuff
-# positions along the arm, attachment angles around the arm and motor angles, maximising the share
-# of 160 wrist points in front of the body (the most frequently used volume, paper 002 Fig. 3)
-# where gravity can be held with tensions in [tension_min_n, tension_max_n] (a linear program,
-# paper 002 Eq. 5), with a bonus for the two wrist points of paper 002 Sec. V. Three changes were
-# then made so that, as in paper 002 Sec. V, the shoulder force is the reaction the min-max
-# allocation of Eq. 13 (`safety`) lowers along the paper's motion x_i -> x_f:
-# - the forearm points of cables 5 and 6 sit 0.04 m to the outer side (z) of the elbow's flexion
-#   plane. With all elbow-cable points in that plane the cables cannot act on the elbow moment
-#   normal to the flexion axis (the varus/valgus moment of the forearm's weight, index about 2.6
-#   at 1 N m critical), which then bounds Eq. 13's min-max from below and leaves the shoulder
-#   force unconstrained; off the plane the elbow cables carry part of that moment.
-# - the shoulder-cuff radius is 0.14 m (was 0.113 m): the motors spread wider around the shoulder,
-#   the cables pull in more varied directions and the tensions' nullspace can lower the resultant
-#   on the shoulder.
-# - the motor angles below keep each motor on its cable's side (front cables in front, back
-#   cables behind) and maximise the static tension margin at the two paper points (search over
-#   3000 random placements at least 0.3 rad apart on [-pi/4, 5 pi/4]).
-# Figures with this file (200-sample paper motion; motors placed by the static-workspace optimiser
-# as in tests/exo_controller/test_reaction.py): max shoulder-force index min_norm 2.34 ->
-# safety 1.97 (-16 %; 2.46 -> 2.60, +6 %, with the previous geometry), max of all indices
-# 5.80 -> 1.97. The paper points are held at rest with a margin of 36 N (tensions at least 36 N
-# inside their bounds) with the motor angles below.
+# How the numbers were chosen: an earlier seeded random search over the cuff heights and radii
+# and the attachment angles gave a geometry that holds the arm against gravity at most wrist
+# points in front of the body (paper 002 Fig. 3) and at both wrist points of paper 002 Sec. V.
+# From it: the shoulder-cuff radius was set to 0.14 m (was 0.113 m), the forearm points of cables
+# 5 and 6 were moved off the elbow's flexion plane toward the outer side, and a seeded local
+# random search (Gaussian steps of 1.2 cm per coordinate on about half of the points, 0.1 rad on
+# the motor angles; 31 candidates) minimised the ratio of the largest shoulder-force safety index
+# along paper 002's motion x_i -> x_f (4th-order polynomial, 2 s) under `safety` (Eq. 13) to that
+# under `min_norm`, with the motors placed by the static-workspace optimiser as
+# tests/exo_controller/test_reaction.py does, keeping both paper points holdable at rest with
+# more than 2 N of tension margin. Cable 1's attachment was then moved out to 0.055 m from the
+# humerus axis (the search had put it inside the arm). Why off the plane: with every elbow-cable
+# point in the flexion plane the cables cannot act on the elbow moment normal to the flexion
+# axis (the forearm weight's varus/valgus moment, index 2.6 on this motion), which then bounds
+# Eq. 13's min-max from below whatever the tensions.
+# Figures with this file (x_i -> x_f every 5th of 200 samples, placed motors): largest
+# shoulder-force index min_norm 2.35 -> safety 1.96 (-16 %; with the earlier geometry
+# 1.98 -> 3.76, +90 %), largest elbow-force index 3.13 -> 1.79. With the motor angles below the
+# paper points are held at rest with tensions at least 34 N (x_i) and 29 N (x_f) inside their
+# bounds.
 #
 # To describe your own device, copy this file and pass it to
 #   load_robot('/path/cable4.urdf', cable_geometry='/path/my_geometry.yaml').
@@ -38,53 +34,54 @@ shoulder_cuff:
   frame: base_link
   # arc resting on the shoulder, 0.039 m above the joint centre, radius 0.14 m;
   # angle 0 = front (axis_a), pi/2 = outward (axis_b), pi = back; negative angles wrap the
-  # front end of the arc a little toward the chest
+  # front end of the arc a little toward the chest, angles above pi the back end
   center_m: [0.0, 0.039, 0.0]
   radius_m: 0.14
   axis_a: [-1.0, 0.0, 0.0]
   axis_b: [0.0, 0.0, 1.0]
 # angular positions of the 6 motors on the cuff [rad], motor i drives cable i+1
 # (settable: paper 002 Sec. III-B optimises them; see Robot.with_motor_angles)
-motor_angles_rad: [0.09, -0.303, 2.495, 1.216, -0.647, 3.454]
+motor_angles_rad: [0.143, -0.377, 2.634, 1.298, -0.584, 3.494]
 cables:
-  # upper-arm cuff: ring of radius 0.067 m around the humerus, 0.127 m below the shoulder centre
+  # upper-arm cuff: attachments 0.09-0.145 m below the shoulder centre, 0.055-0.075 m from the
+  # humerus axis
   - name: cable_1
     motor: 0
     route:
-      - {frame: upper_arm, position_m: [-0.055, -0.127, 0.039]}   # front, outer side
+      - {frame: upper_arm, position_m: [-0.0528, -0.1203, 0.0154]}   # front, a little outer
     tension_min_n: 5.0
     tension_max_n: 150.0
   - name: cable_2
     motor: 1
     route:
-      - {frame: upper_arm, position_m: [-0.067, -0.127, 0.002]}   # front
+      - {frame: upper_arm, position_m: [-0.0747, -0.0909, 0.0060]}   # front
     tension_min_n: 5.0
     tension_max_n: 150.0
   - name: cable_3
     motor: 2
     route:
-      - {frame: upper_arm, position_m: [0.060, -0.127, 0.030]}    # back, outer side
+      - {frame: upper_arm, position_m: [0.0457, -0.1449, 0.0304]}    # back, outer side
     tension_min_n: 5.0
     tension_max_n: 150.0
   - name: cable_4
     motor: 3
     route:
-      - {frame: upper_arm, position_m: [-0.053, -0.127, 0.041]}   # front, outer side
+      - {frame: upper_arm, position_m: [-0.0558, -0.1359, 0.0456]}   # front, outer side
     tension_min_n: 5.0
     tension_max_n: 150.0
-  # elbow cables: eyelet on the upper-arm cuff (0.181 m below the shoulder), anchor on the forearm
-  # cuff / behind the elbow, 0.04 m to the outer side (+z) of the flexion plane
+  # elbow cables: eyelets on the upper-arm cuff (~0.19 m below the shoulder, on stand-offs),
+  # anchors on the forearm cuff / a lever behind the elbow, ~0.02 m to the outer side (+z)
   - name: cable_5
     motor: 4
     route:
-      - {frame: upper_arm, position_m: [-0.063, -0.181, 0.0]}    # eyelet, front (flexor side)
-      - {frame: forearm, position_m: [-0.047, -0.110, 0.040]}    # forearm cuff, front, outer
+      - {frame: upper_arm, position_m: [-0.0974, -0.1941, 0.0231]}   # eyelet, front (flexor side)
+      - {frame: forearm, position_m: [-0.0570, -0.0867, 0.0191]}     # forearm cuff, front, outer
     tension_min_n: 5.0
     tension_max_n: 100.0
   - name: cable_6
     motor: 5
     route:
-      - {frame: upper_arm, position_m: [0.063, -0.181, 0.0]}     # eyelet, back (extensor side)
-      - {frame: forearm, position_m: [0.064, 0.002, 0.040]}      # lever behind the elbow, outer
+      - {frame: upper_arm, position_m: [0.0846, -0.1872, -0.0001]}   # eyelet, back (extensor side)
+      - {frame: forearm, position_m: [0.0561, -0.0081, 0.0192]}      # lever behind the elbow, outer
     tension_min_n: 5.0
     tension_max_n: 100.0

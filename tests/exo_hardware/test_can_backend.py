@@ -1,6 +1,7 @@
 """CanBackend against emulated EPOS4s on python-can's virtual bus (the Done-when items)."""
 import dataclasses
 import itertools
+import threading
 import time
 
 import numpy as np
@@ -178,13 +179,16 @@ def test_cst_torque_moves_emulated_arm_as_the_sim_loopback_would(make):
     coupled = SimBackend(robot, config, initial_positions=q0)
     coupled.open()
     log = []
+    lock, running = threading.Lock(), [True]
 
     def dynamics(dt, effort):
-        if coupled.state == BridgeState.ENABLED:
-            coupled.write(ActuatorCommand(coupled.names, effort=effort))
-            coupled.step(dt)
-            log.append((dt, effort.copy()))
-        return coupled.q, coupled.v
+        # under a lock, so the test's stop never lands in the middle of a step
+        with lock:
+            if running[0] and coupled.state == BridgeState.ENABLED:
+                coupled.write(ActuatorCommand(coupled.names, effort=effort))
+                coupled.step(dt)
+                log.append((dt, effort.copy()))
+            return coupled.q.copy(), coupled.v.copy()
 
     drives = load_drive_table('rehab4')
     backend = make(drives, emulator_options={'dynamics': dynamics})
@@ -194,6 +198,8 @@ def test_cst_torque_moves_emulated_arm_as_the_sim_loopback_would(make):
     for _ in range(40):
         backend.write(ActuatorCommand(backend.names, effort=tau))
         time.sleep(0.01)
+    with lock:
+        running[0] = False
     coupled.disable()
     backend.disable()
     # the torque the emulated drives applied is the command, to one per-mille step
@@ -204,8 +210,8 @@ def test_cst_torque_moves_emulated_arm_as_the_sim_loopback_would(make):
     oracle = SimBackend(robot, config, initial_positions=q0)
     oracle.open()
     oracle.enable()
-    for dt, effort in log:
-        oracle.write(ActuatorCommand(oracle.names, effort=tau if np.any(effort) else effort))
+    for dt, effort in log:                      # exactly the steps and torques applied
+        oracle.write(ActuatorCommand(oracle.names, effort=effort))
         oracle.step(dt)
     moved = coupled.q - q0
     assert np.max(np.abs(moved)) > 0.02

@@ -57,7 +57,9 @@ def test_play_remapped_at_double_rate_from_an_offset_with_clock(ros, small_bag):
 
 @pytest.mark.ros
 def test_play_loops_as_fast_as_possible_until_stopped(ros, small_bag):
-    got = ros.subscribe(JointState, '/joint_states', QOS)
+    # keep-all: an endless fast loop outruns a keep-last reader, whose oldest samples drop
+    keep_all = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
+    got = ros.subscribe(JointState, '/joint_states', keep_all)
     play = ros.start('exo_msgs_py', 'bag_play', args=(
         str(small_bag), '--fast', '--loop', '--wait-for-subscribers', '30'))
     ros.wait_for(lambda: len(got) >= 3 * N, 60.0, 'three loops')
