@@ -188,7 +188,12 @@ def _plan(ros, scenario: Scenario, send, plans: list, n_plans: int) -> None:
     from diagnostic_msgs.msg import DiagnosticArray
 
     from exo_msgs_py import qos, topics
-    diags = ros.subscribe(DiagnosticArray, topics.DIAGNOSTICS, qos.DIAGNOSTICS)
+    diags: list = []
+    sub = ros.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, diags.append,
+                                       qos.DIAGNOSTICS)
+    # a refusal is a volatile diagnostics message: be matched to every publisher first
+    ros.wait_for(lambda: sub.get_publisher_count() >= max(
+        1, ros.node.count_publishers(topics.DIAGNOSTICS)), 30.0, 'diagnostics matched')
     deadline = time.monotonic() + 180.0
     while True:
         seen = len(diags)

@@ -35,7 +35,9 @@ class Probe:
         node = ros.node
         self.trajs = ros.subscribe(JointTrajectory, topics.JOINT_TRAJECTORY, qos.PLAN)
         self.paths = ros.subscribe(Path, topics.PLANNED_PATH, qos.PLAN)
-        self.diags = ros.subscribe(DiagnosticArray, topics.DIAGNOSTICS, qos.DIAGNOSTICS)
+        self.diags = []
+        self._diag_sub = node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS,
+                                                  self.diags.append, qos.DIAGNOSTICS)
         self.pub_state = node.create_publisher(JointState, topics.JOINT_STATES, qos.STATE)
         self.pub_joint = node.create_publisher(JointState, topics.GOAL_JOINT, qos.GOAL)
         self.pub_point = node.create_publisher(PointStamped, topics.GOAL_POINT, qos.GOAL)
@@ -53,7 +55,10 @@ class Probe:
 
     def send(self, pub, msg, level, goal):
         """Publish a goal once the planner listens; return its diagnostics status."""
-        self.ros.wait_for(lambda: pub.get_subscription_count() > 0, 30, 'planner subscription')
+        # the planner must hear the goal and we must hear its (volatile) answer
+        self.ros.wait_for(lambda: pub.get_subscription_count() > 0
+                          and self._diag_sub.get_publisher_count() > 0, 30,
+                          'planner subscription and diagnostics')
         seen = len(self.statuses())
         pub.publish(msg)
         st = self.ros.wait_for(
