@@ -15,7 +15,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Optional
 
-import numpy as np
 import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -70,12 +69,12 @@ def _merge(base: dict, extra: dict) -> dict:
     return out
 
 
-def _flatten(params: dict, prefix: str = '') -> dict:
+def flatten_params(params: dict, prefix: str = '') -> dict:
     out = {}
     for k, v in params.items():
         key = f'{prefix}{k}'
         if isinstance(v, dict):
-            out.update(_flatten(v, key + '.'))
+            out.update(flatten_params(v, key + '.'))
         else:
             out[key] = v
     return out
@@ -88,7 +87,6 @@ def run(scenario: Scenario, out_dir: Path, progress: Callable[[str], None] = pri
     from trajectory_msgs.msg import JointTrajectory
 
     from exo_msgs_py import qos, topics
-    from exo_msgs_py.conversions import array_to_point_stamped
 
     t0 = time.monotonic()
     log_dir = out_dir / 'logs' / scenario.name
@@ -101,7 +99,7 @@ def run(scenario: Scenario, out_dir: Path, progress: Callable[[str], None] = pri
     ros = RosHarness(log_dir)
     try:
         for node in scenario.nodes:
-            ros.start(NODE_PACKAGES[node], node, params=_flatten(scenario.params(node)),
+            ros.start(NODE_PACKAGES[node], node, params=flatten_params(scenario.params(node)),
                       ros_args=('-r', f'__node:={node}'), name=node)
         states = ros.subscribe(JointState, topics.JOINT_STATES, qos.STATE)
         plans = ros.subscribe(JointTrajectory, topics.JOINT_TRAJECTORY, qos.PLAN)
@@ -149,7 +147,6 @@ def run(scenario: Scenario, out_dir: Path, progress: Callable[[str], None] = pri
 
 def _trigger(ros, scenario: Scenario) -> Callable[[], Optional[str]]:
     """A function that sends the scenario's goal once; it returns a planner refusal, if any."""
-    from sensor_msgs.msg import JointState
     from std_srvs.srv import Trigger
 
     from exo_msgs_py import qos, topics

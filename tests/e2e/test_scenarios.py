@@ -81,7 +81,7 @@ def test_bridge_holds_when_the_controller_dies(ros):
     from exo_msgs_py import qos, topics
     sc = SHORT['paper001_vsdh_constraint']
     for node in ('hardware_bridge', 'joint_controller'):
-        params = scenarios._flatten(sc.params(node))
+        params = scenarios.flatten_params(sc.params(node))
         params['command_timeout'] = 0.25
         ros.start(scenarios.NODE_PACKAGES[node], node, params=params, name=node)
     states = ros.subscribe(JointState, topics.JOINT_STATES, qos.STATE)
