@@ -82,7 +82,7 @@ def test_bridge_holds_when_the_controller_dies(ros):
     sc = SHORT['paper001_vsdh_constraint']
     for node in ('hardware_bridge', 'joint_controller'):
         params = scenarios.flatten_params(sc.params(node))
-        params['command_timeout'] = 0.25
+        params['command_timeout'] = 1.0  # a VM stall must not trip it before the kill
         ros.start(scenarios.NODE_PACKAGES[node], node, params=params, name=node)
     states = ros.subscribe(JointState, topics.JOINT_STATES, qos.STATE)
     diags = ros.subscribe(DiagnosticArray, topics.DIAGNOSTICS, qos.DIAGNOSTICS)
