@@ -7,7 +7,7 @@
   ticks) and as independent random states;
 - cold set-up time of the allocator (OSQP set-up);
 - feasibility margin LP (vertex enumeration) per state, single and batched, against HiGHS;
-- the `safety` method (Eq. 13 cutting planes) per state;
+- the `safety` method (Eq. 13 second-order-cone program, Clarabel) per state;
 - one static-workspace count over the default 4292-point MFUV grid (after IK).
 """
 from __future__ import annotations
@@ -134,7 +134,7 @@ def bench_safety(robot, count: int = 40) -> None:
         t0 = time.perf_counter()
         alloc.allocate(q, robot.gravity_torque(q), np.zeros(4), np.zeros(4))
         t.append(time.perf_counter() - t0)
-    _line('safety (Eq. 13 cutting planes + reaction map)', t)
+    _line('safety (Eq. 13 SOCP by Clarabel + reaction map)', t)
 
 
 def bench_static_workspace(robot) -> None:

@@ -18,7 +18,7 @@
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>pinocchio</exec_depend>
 
-  <!-- osqp and canopen have no rosdep key in ros/rosdistro (checked rosdep/python.yaml, 2026-08);
+  <!-- osqp, clarabel and canopen have no rosdep key in ros/rosdistro (checked rosdep/python.yaml, 2026-08);
        they come from requirements.txt (pip). -->
 
   <test_depend>python3-pytest</test_depend>

@@ -20,17 +20,21 @@
       plane_zeta: 1.0
       spring_saturation: 0.05
       posture_gain: [5.0, 5.0, 5.0, 5.0]
+    # Raw-torque gains (PD+gravity, hold) respect each joint's effective inertia 1/(M^-1)_ii,
+    # about [0.12, 0.18, 0.008, 0.025] kg m^2 at the paper's start: the light shoulder rotation
+    # and elbow take ~10x smaller gains, or the ~15 ms loop through DDS, the allocator and the
+    # bridge makes them ring (an offline loop with 15 ms delay: hold error 0.17 rad -> 0.02 rad).
     pd_gravity:
-      kp: [50.0, 50.0, 30.0, 20.0]
-      kd: [5.0, 5.0, 3.0, 2.0]
+      kp: [50.0, 50.0, 5.0, 10.0]
+      kd: [4.0, 4.0, 0.4, 0.8]
     computed_torque:
       kp: [100.0, 100.0, 100.0, 100.0]
       kd: [20.0, 20.0, 20.0, 20.0]
       ki: [300.0, 300.0, 300.0, 300.0]   # [1/s^3] integral against unmodelled friction (< kp kd)
       integral_limit: 0.1          # [rad s] anti-windup per joint
     hold:
-      kp: [30.0, 30.0, 20.0, 10.0]
-      kd: [3.0, 3.0, 2.0, 1.0]
+      kp: [30.0, 30.0, 5.0, 5.0]
+      kd: [3.0, 3.0, 0.5, 0.5]
     vsd:
       enabled: [false, false, false, false]
       j_m: 0.05

@@ -18,21 +18,26 @@ T = T_bar + N(A) m (Eqs. 3-4):
 - `safety`: Eq. 13, min max(R_fs, R_taus, R_fe, R_taue) with R = |reaction| / critical value
   (shoulder force 100 N, shoulder moment 4 N m, elbow force 20 N, elbow moment 1 N m; paper 002
   Sec. V). The reactions are affine in T (see `reaction.ReactionMap`), so Eq. 13 is the convex
-  second-order-cone program min t s.t. ||w_k(T)|| <= c_k t. We solve it exactly up to a
-  certified gap by Kelley's cutting planes: each HiGHS LP over (m, t) gives a lower bound, the
-  true max index at its solution an upper bound, and supporting planes of the violated cones
-  are added until upper - lower <= `safety_gap` (relative); the gap reached is in `status`.
+  second-order-cone program min t s.t. ||w_k(T)|| <= c_k t over the nullspace parameter m,
+  solved exactly by Clarabel (an interior-point conic solver) in about a millisecond, well
+  inside a 200 Hz command period; the index reached is in `status`.
 
 When no admissible T exists (or the torque is outside the range of a singular A), the result is
 the nearest admissible T, min ||A T - tau||_2 over the box (bounded-variable least squares), with
-`feasible=False` and its residual. Tensions are always finite and inside [t_min, t_max].
+`feasible=False` and its residual. `TensionAllocator` first tries to keep the torque's direction
+instead: gravity plus the largest fraction s of the rest that the cables can make (one LP), the
+usual saturation of a control allocator; a least-squares residual would land on whichever joint
+is cheapest in N m, often the lightest one, and kick it. Tensions are always finite and inside
+[t_min, t_max].
 """
 from __future__ import annotations
 
 import enum
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from typing import Optional
 
+import clarabel
 import numpy as np
 import osqp
 import scipy.sparse as sp
@@ -46,6 +51,7 @@ __all__ = ['AllocationMethod', 'AllocationResult', 'TensionSolver', 'TensionAllo
 _OSQP_SETTINGS = dict(verbose=False, polishing=True, eps_abs=1e-4, eps_rel=1e-4,
                       max_iter=4000, warm_starting=True, polish_refine_iter=5)
 _OSQP_TIGHT = dict(eps_abs=1e-10, eps_rel=1e-10, max_iter=50000)
+_SCALE_MARGIN = 0.999     # a scaled torque just inside the boundary, so the method's solve succeeds
 
 
 class AllocationMethod(str, enum.Enum):
@@ -63,7 +69,7 @@ class AllocationResult:
     tensions_n (m,) [N], always finite and within [t_min, t_max]; feasible: A T = tau holds to
     `residual_tol_nm`; residual_nm = max |A T - tau| [N m]; margin_n = min distance of T to its
     bounds [N]; method; solve_time_s (wall time of the call); status (solver detail, e.g.
-    'osqp solved', 'infeasible: bvls', 'safety gap=3e-07').
+    'osqp solved', 'infeasible: bvls', 'safety max index=1.65').
     """
 
     tensions_n: np.ndarray
@@ -73,6 +79,7 @@ class AllocationResult:
     method: str
     solve_time_s: float
     status: str
+    scale: float = 1.0
 
 
 class TensionSolver:
@@ -85,8 +92,7 @@ class TensionSolver:
 
     def __init__(self, n_joints: int, n_cables: int, t_min, t_max,
                  method: str | AllocationMethod = AllocationMethod.MIN_NORM, *,
-                 residual_tol_nm: float = 1e-7, safety_gap: float = 1e-6,
-                 safety_max_iter: int = 200) -> None:
+                 residual_tol_nm: float = 1e-7) -> None:
         if n_joints < 1 or n_cables < 1:
             raise ControllerInputError(f'{n_joints=} and {n_cables=} must be >= 1')
         try:
@@ -99,9 +105,9 @@ class TensionSolver:
         self.n_joints, self.n_cables = n_joints, n_cables
         self.t_min, self.t_max = check_bounds(t_min, t_max, n_cables)
         self.residual_tol_nm = float(residual_tol_nm)
-        self.safety_gap = float(safety_gap)
-        self.safety_max_iter = int(safety_max_iter)
         self._setup_osqp()
+        self._clarabel_settings = clarabel.DefaultSettings()
+        self._clarabel_settings.verbose = False
 
     # -- set-up ----------------------------------------------------------------------------
     def _setup_osqp(self) -> None:
@@ -143,6 +149,25 @@ class TensionSolver:
         jac, tau = self._check(jacobian, tau)
         tensions, feasible, status = self._nearest(jac, tau)
         return self._result(jac, tau, tensions, feasible, status, start)
+
+    def max_scale(self, jacobian, tau_base, tau_extra) -> Optional[float]:
+        """Largest s in [0, 1] with tau_base + s tau_extra admissible; None when even tau_base
+        is not. One LP over x = (T, s), by Clarabel: A T - s tau_extra = tau_base, bounds."""
+        jac, base = self._check(jacobian, tau_base)
+        extra = self._check(jac, tau_extra)[1]
+        n, m = self.n_joints, self.n_cables
+        eye = np.eye(m + 1)
+        a_mat = np.vstack([np.hstack([jac, -extra[:, None]]), eye, -eye])
+        b_vec = np.concatenate([base, self.t_max, [1.0], -self.t_min, [0.0]])
+        cost = np.zeros(m + 1)
+        cost[m] = -1.0
+        cones = [clarabel.ZeroConeT(n), clarabel.NonnegativeConeT(2 * (m + 1))]
+        solution = clarabel.DefaultSolver(sp.csc_matrix((m + 1, m + 1)), cost,
+                                          sp.csc_matrix(a_mat), b_vec, cones,
+                                          self._clarabel_settings).solve()
+        if str(solution.status) not in ('Solved', 'AlmostSolved'):
+            return None
+        return float(np.clip(solution.x[m], 0.0, 1.0))
 
     # -- methods ---------------------------------------------------------------------------
     def _min_norm(self, jac, tau):
@@ -214,55 +239,41 @@ class TensionSolver:
         t_bar, null_basis, residual = nullspace_split(jac, tau)
         if residual > self.residual_tol_nm:
             return self._nearest(jac, tau)
-        start_t, feasible, _ = self._min_norm(jac, tau)
-        if not feasible:
-            return start_t, False, 'infeasible: bvls'
         d = null_basis.shape[1]
         if d == 0:
-            return start_t, True, 'unique solution'
+            if np.all(t_bar >= self.t_min) and np.all(t_bar <= self.t_max):
+                return t_bar, True, 'unique solution'
+            return self._nearest(jac, tau)
         # w_k(m) = (offset_k + gain_k T_bar) + (gain_k N) m, scaled by 1 / c_k
         base = (offset + gain @ t_bar) / critical[:, None]                 # (k, 3)
         slope = np.einsum('kij,jd->kid', gain, null_basis) / critical[:, None, None]   # (k,3,d)
-
-        def indices(mv):
-            return np.linalg.norm(base + slope @ mv, axis=1)
-
-        cuts_a: list = []
-        cuts_b: list = []
-
-        def add_cuts(mv):
-            w = base + slope @ mv
-            for j in range(k):
-                nrm = np.linalg.norm(w[j])
-                if nrm > 1e-12:
-                    g = w[j] / nrm                  # supporting plane: g . w_j(m) <= t
-                    cuts_a.append(np.concatenate([g @ slope[j], [-1.0]]))
-                    cuts_b.append(-(g @ base[j]))
-
-        best_m = null_basis.T @ (start_t - t_bar)
-        best_u = float(np.max(indices(best_m)))
-        add_cuts(best_m)
-        box_a = np.hstack([np.vstack([null_basis, -null_basis]), np.zeros((2 * self.n_cables, 1))])
-        box_b = np.concatenate([self.t_max - t_bar, t_bar - self.t_min])
-        c = np.zeros(d + 1)
-        c[-1] = 1.0
-        lower = 0.0
-        for it in range(self.safety_max_iter):
-            if best_u - lower <= self.safety_gap * max(best_u, 1e-9):
-                break
-            res = linprog(c, A_ub=np.vstack([box_a, np.array(cuts_a)]),
-                          b_ub=np.concatenate([box_b, cuts_b]),
-                          bounds=[(None, None)] * d + [(0.0, None)], method='highs')
-            if res.status != 0:
-                break
-            lower = max(lower, float(res.fun))
-            mv = res.x[:d]
-            u_val = float(np.max(indices(mv)))
-            if u_val < best_u:
-                best_u, best_m = u_val, mv
-            add_cuts(mv)
-        gap = (best_u - lower) / max(best_u, 1e-9)
-        return t_bar + null_basis @ best_m, True, f'safety max index={best_u:.6g} gap={gap:.1e}'
+        m_cab, dim = self.n_cables, offset.shape[1]
+        # Clarabel's form: min c.x s.t. b - A x in cones, x = (m, t); paper 002, Eq. 13
+        rows = 2 * m_cab + (dim + 1) * k
+        a_mat = np.zeros((rows, d + 1))
+        b_vec = np.empty(rows)
+        a_mat[:m_cab, :d] = null_basis
+        b_vec[:m_cab] = self.t_max - t_bar
+        a_mat[m_cab:2 * m_cab, :d] = -null_basis
+        b_vec[m_cab:2 * m_cab] = t_bar - self.t_min
+        for j in range(k):                  # (t, w_j(m)) in the second-order cone
+            r0 = 2 * m_cab + (dim + 1) * j
+            a_mat[r0, d] = -1.0
+            b_vec[r0] = 0.0
+            a_mat[r0 + 1:r0 + 1 + dim, :d] = -slope[j]
+            b_vec[r0 + 1:r0 + 1 + dim] = base[j]
+        cost = np.zeros(d + 1)
+        cost[d] = 1.0
+        cones = [clarabel.NonnegativeConeT(2 * m_cab)] + [clarabel.SecondOrderConeT(dim + 1)] * k
+        solution = clarabel.DefaultSolver(sp.csc_matrix((d + 1, d + 1)), cost,
+                                          sp.csc_matrix(a_mat), b_vec, cones,
+                                          self._clarabel_settings).solve()
+        status = str(solution.status)
+        if status not in ('Solved', 'AlmostSolved'):
+            return self._nearest(jac, tau)
+        m_opt = np.asarray(solution.x, dtype=float)[:d]
+        index = float(np.max(np.linalg.norm(base + slope @ m_opt, axis=1)))
+        return t_bar + null_basis @ m_opt, True, f'safety max index={index:.6g}'
 
     def _nearest(self, jac, tau):
         res = lsq_linear(jac, tau, bounds=(self.t_min, self.t_max), method='bvls')
@@ -335,10 +346,29 @@ class TensionAllocator:
         return self.solver.t_max
 
     def allocate(self, q, tau, qd=None, qdd=None) -> AllocationResult:
-        """Tensions [N] that make the joint torque `tau` [N m] at configuration q [rad]."""
+        """Tensions [N] that make the joint torque `tau` [N m] at configuration q [rad]; when
+        no admissible T makes it, gravity plus the largest feasible fraction of the rest."""
+        start = time.perf_counter()
         q = self._vector(q, 'q')
         tau = self._vector(tau, 'tau')
         jac = self.robot.cable_jacobian(q)
+        result = self._solve(jac, q, tau, qd, qdd)
+        if result.feasible:
+            return result
+        gravity = self.robot.gravity_torque(q)
+        s = self.solver.max_scale(jac, gravity, tau - gravity)
+        if s is None:
+            return result
+        scaled = self._solve(jac, q, gravity + _SCALE_MARGIN * s * (tau - gravity), qd, None)
+        if not scaled.feasible:
+            return result
+        return replace(scaled, feasible=False,
+                       residual_nm=float(np.max(np.abs(jac @ scaled.tensions_n - tau))),
+                       solve_time_s=time.perf_counter() - start, scale=_SCALE_MARGIN * s,
+                       status=f'scaled to {_SCALE_MARGIN * s:.3f} of the demand above gravity; '
+                              f'{scaled.status}')
+
+    def _solve(self, jac, q, tau, qd, qdd) -> AllocationResult:
         reaction = None
         if self._reaction is not None:
             qd = np.zeros(self.robot.nq) if qd is None else self._vector(qd, 'qd')

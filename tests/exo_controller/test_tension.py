@@ -106,6 +106,43 @@ def test_infeasible_returns_bounded_least_squares_nearest_tensions():
         assert 'infeasible' in res.status
 
 
+@pytest.mark.parametrize('method', ['min_norm', 'safety'])
+def test_infeasible_demand_keeps_gravity_and_the_largest_feasible_fraction_of_the_rest(robot,
+                                                                                      method):
+    """The saturated torque points the way the demand does: A T - g = s (tau - g), s maximal."""
+    alloc = TensionAllocator(robot, method)
+    lo, hi = robot.tension_min, robot.tension_max
+    rng = np.random.default_rng(21)
+    q_paper = np.array([1.05812, 0.632265, 0.809743, 0.488101])   # paper 002's start posture
+    scaled = 0
+    for _ in range(60):
+        q = q_paper + rng.normal(scale=0.05, size=robot.nq)
+        jac, g = robot.cable_jacobian(q), robot.gravity_torque(q)
+        if not oracle_feasible(jac, g, lo, hi):
+            continue
+        extra = rng.normal(scale=3.0, size=robot.nq)
+        res = alloc.allocate(q, g + extra)
+        if res.feasible:
+            assert res.scale == 1.0
+            continue
+        assert 'scaled to' in res.status and 0.0 <= res.scale < 1.0
+        made = jac @ res.tensions_n - g
+        np.testing.assert_allclose(made, res.scale * extra, atol=1e-6)
+        assert np.all(res.tensions_n >= lo - BOUND_TOL) and np.all(res.tensions_n <= hi + BOUND_TOL)
+        assert not oracle_feasible(jac, g + min(res.scale + 0.01, 1.0) * extra, lo, hi)
+        scaled += 1
+    print(f'{method}: {scaled} of 60 random demands saturated and scaled')
+    assert scaled >= 10
+
+
+def test_when_gravity_alone_is_infeasible_the_nearest_tensions_are_sent(robot):
+    alloc = TensionAllocator(robot, 'min_norm', t_min=140.0, t_max=150.0)
+    q = (robot.lower + robot.upper) / 2
+    res = alloc.allocate(q, robot.gravity_torque(q))
+    assert not res.feasible and res.scale == 1.0 and 'infeasible: bvls' in res.status
+    assert np.all(res.tensions_n >= 140.0) and np.all(res.tensions_n <= 150.0)
+
+
 def test_singular_jacobian_never_gives_nan_or_out_of_bounds():
     solver = TensionSolver(4, 6, 5.0, 100.0, 'min_norm')
     jac = np.zeros((4, 6))

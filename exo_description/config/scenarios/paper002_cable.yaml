@@ -19,10 +19,10 @@ joint_controller:
     command_timeout: 0.5
     law: computed_torque
     rate_hz: 200.0
-    computed_torque:              # stiffer than the robot default: the cables' tension makes a
-      kp: [400.0, 400.0, 400.0, 400.0]    # geometric stiffness the model does not know, and the
-      kd: [40.0, 40.0, 40.0, 40.0]        # light shoulder rotation needs D kp above it
-      ki: [1000.0, 1000.0, 1000.0, 1000.0]
+    computed_torque:              # stiffer than the robot default (100/20/300) for tracking,
+      kp: [200.0, 200.0, 200.0, 200.0]    # yet kp 400 rings with a 40 ms loop delay (an
+      kd: [28.0, 28.0, 28.0, 28.0]        # offline loop of these nodes' code with 80 ms stalls
+      ki: [400.0, 400.0, 400.0, 400.0]    # twice a second: worst joint error 0.19 rad vs 1.6)
 cable_allocator:
   ros__parameters:
     robot: cable4
