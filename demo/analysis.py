@@ -150,7 +150,7 @@ def cables(run: RunData, robot_name: str) -> Figures:
     for i in np.flatnonzero(sel)[::5]:
         tau = robot.inverse_dynamics(js.position[i], qd[i], qdd[i])
         for m, a in alloc.items():
-            res = a.allocate(js.position[i], tau)
+            res = a.allocate(js.position[i], tau, qd[i], qdd[i])
             offline[m].append(model.reactions(js.position[i], qd[i], qdd[i],
                                               res.tensions_n).safety_indices[0])
     if offline['min_norm']:

@@ -41,7 +41,7 @@ shoulder_cuff:
   axis_b: [0.0, 0.0, 1.0]
 # angular positions of the 6 motors on the cuff [rad], motor i drives cable i+1
 # (settable: paper 002 Sec. III-B optimises them; see Robot.with_motor_angles)
-motor_angles_rad: [0.143, -0.377, 2.634, 1.298, -0.584, 3.494]
+motor_angles_rad: [-0.159, 2.196, 2.546, 3.927, 3.618, -0.460]
 cables:
   # upper-arm cuff: attachments 0.09-0.145 m below the shoulder centre, 0.055-0.075 m from the
   # humerus axis

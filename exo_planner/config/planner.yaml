@@ -24,6 +24,7 @@
     poly.k_min: -400.0
     poly.k_max: 400.0
     poly.max_evaluations: 300
+    poly.margin_target: 10.0      # [N] tension margin worth bending the polynomial for (< 0: maximise)
     feasibility.t_min: -1.0       # [N] cable tension bounds of the feasibility test; < 0 = robot's own
     feasibility.t_max: -1.0
     # goals

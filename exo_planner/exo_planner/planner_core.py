@@ -65,6 +65,7 @@ class PlannerConfig:
     poly_k_min: float = -400.0
     poly_k_max: float = 400.0
     poly_max_evaluations: int = 300
+    poly_margin_target: float = 10.0
     max_start_offset_m: float = 0.01
     circle: CircleConfig = field(default_factory=CircleConfig)
 
@@ -222,7 +223,8 @@ class PlannerCore:
         res = plan_poly_nullspace(q0, qf, T, self.feasibility, samples=c.poly_samples,
                                   k_min=c.poly_k_min, k_max=c.poly_k_max,
                                   lower=self.lower, upper=self.upper,
-                                  max_evaluations=c.poly_max_evaluations)
+                                  max_evaluations=c.poly_max_evaluations,
+                                  margin_target=c.poly_margin_target)
         n_out = max(2, int(round(T * c.zd.rate_hz)) + 1)
         times = np.linspace(0.0, T, n_out)
         q, qd, qdd = poly_evaluate(res.coefficients, times)

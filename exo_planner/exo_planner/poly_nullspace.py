@@ -102,12 +102,17 @@ def plan_poly_nullspace(q_i, q_f, duration_s: float, feasible: Feasibility,
                         qd_i=None, qd_f=None, samples: int = 200, k_min: float = -400.0,
                         k_max: float = 400.0, lower=None, upper=None,
                         max_evaluations: int = 300, refine: bool = True,
-                        n_global: int = 32, t_i: float = 0.0) -> PolyNullspaceResult:
+                        n_global: int = 32, t_i: float = 0.0,
+                        margin_target: float = np.inf) -> PolyNullspaceResult:
     """Choose k (n,) in [k_min, k_max] minimising infeasible samples (paper 002, Eq. 10).
 
     q_i, q_f, qd_i, qd_f (n,) [rad, rad/s] at t_i and t_i + duration_s. `n_global` Sobol
     points over the whole box are tried while samples stay infeasible after the sweep; `refine`
     runs the pattern search last (it raises the margin once the count is already 0).
+    Candidates rank by infeasible count, then violation, then how far the worst margin falls
+    short of `margin_target` (the feasibility's unit, N for cables), then by |k|: once the
+    target is met the plan stays the plain polynomial (k = 0), or as close to it as the target
+    allows, rather than detouring the arm for margin it does not need. inf: maximise the margin.
     """
     q_i = np.asarray(q_i, dtype=float)
     q_f = np.asarray(q_f, dtype=float)
@@ -123,6 +128,8 @@ def plan_poly_nullspace(q_i, q_f, duration_s: float, feasible: Feasibility,
         raise PlannerInputError(f'samples={samples} must be >= 2')
     if not (np.isfinite(k_min) and np.isfinite(k_max) and k_min <= 0.0 <= k_max):
         raise PlannerInputError(f'k range [{k_min}, {k_max}] must be finite and contain 0')
+    if np.isnan(margin_target):
+        raise PlannerInputError('margin_target must be a number (inf: maximise the margin)')
     if lower is not None:
         lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
         for name, v in (('q_i', q_i), ('q_f', q_f)):
@@ -200,10 +207,18 @@ def plan_poly_nullspace(q_i, q_f, duration_s: float, feasible: Feasibility,
     key_zero = key_best
     budget = int(max_evaluations)
 
-    def better(key, best) -> bool:
-        return key < best
+    def rank(key: tuple, k: np.ndarray) -> tuple:
+        count, violation, neg_worst = key
+        if np.isinf(margin_target):
+            return key
+        return (count, violation, max(margin_target + neg_worst, 0.0), float(np.linalg.norm(k)))
+
+    def better(key, k) -> bool:
+        return rank(key, k) < rank(key_best, k_best)
 
     grid = _k_grid(k_min, k_max)
+    if rank(key_best, k_best)[:3] == (0, 0.0, 0.0):
+        grid, n_global, refine = [], 0, False      # k = 0 already meets the target
     for j in range(n):
         for value in grid:
             if evaluations >= budget:
@@ -213,7 +228,7 @@ def plan_poly_nullspace(q_i, q_f, duration_s: float, feasible: Feasibility,
             k = k_best.copy()
             k[j] = value
             key = evaluate(k, key_best[0])
-            if better(key, key_best):
+            if better(key, k):
                 k_best, key_best = k, key
     if key_best[0] > 0 and n_global > 0:
         # global stage over the whole box: scrambled Sobol points, cubed so they crowd near 0
@@ -224,7 +239,7 @@ def plan_poly_nullspace(q_i, q_f, duration_s: float, feasible: Feasibility,
                 break
             k = np.clip(np.where(row >= 0, row * k_max, -row * k_min), k_min, k_max)
             key = evaluate(k, key_best[0])
-            if better(key, key_best):
+            if better(key, k):
                 k_best, key_best = k, key
     if refine:
         step = 1.0
@@ -241,7 +256,7 @@ def plan_poly_nullspace(q_i, q_f, duration_s: float, feasible: Feasibility,
                     if k[j] == k_best[j]:
                         continue
                     key = evaluate(k, key_best[0])
-                    if better(key, key_best):
+                    if better(key, k):
                         k_best, key_best, improved = k, key, True
                         break
             if not improved:

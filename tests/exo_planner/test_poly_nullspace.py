@@ -72,6 +72,20 @@ def test_when_k_zero_is_feasible_the_search_keeps_zero_count_and_does_not_lose_m
     assert res.margin >= res.margin_at_zero
 
 
+
+def test_a_met_margin_target_keeps_the_plain_polynomial_and_a_higher_one_bends_it():
+    feasible = _speed_cap(fraction=0.9)
+    free = plan_poly_nullspace(QI, QF, 3.0, feasible, max_evaluations=120)
+    assert free.margin > free.margin_at_zero > 0.0          # maximising would move k
+    met = plan_poly_nullspace(QI, QF, 3.0, feasible, max_evaluations=120,
+                              margin_target=0.5 * free.margin_at_zero)
+    assert np.array_equal(met.k, np.zeros(4)) and met.evaluations == 1
+    assert met.margin == pytest.approx(met.margin_at_zero)
+    target = 0.5 * (free.margin_at_zero + free.margin)
+    bent = plan_poly_nullspace(QI, QF, 3.0, feasible, max_evaluations=120, margin_target=target)
+    assert bent.margin >= target - 1e-9 and np.any(bent.k != 0.0)
+    assert np.linalg.norm(bent.k) <= np.linalg.norm(free.k) + 1e-12
+
 def test_samples_outside_the_joint_limits_count_as_infeasible():
     feasible = _speed_cap(fraction=1e9)
     lower, upper = np.full(4, -2.0), np.full(4, 2.0)

@@ -62,6 +62,8 @@ PARAMETERS = {
     'poly.k_min': (-400.0, 'lower bound of the nullspace parameter k'),
     'poly.k_max': (400.0, 'upper bound of the nullspace parameter k'),
     'poly.max_evaluations': (300, 'candidate k vectors the search may evaluate'),
+    'poly.margin_target': (10.0, 'tension margin [N] worth moving k away from 0 for; once met the '
+                                 'plan stays nearest the plain polynomial (< 0: maximise margin)'),
     'feasibility.t_min': (-1.0, 'cable tension lower bound [N]; < 0 = the robot\'s own'),
     'feasibility.t_max': (-1.0, 'cable tension upper bound [N]; < 0 = the robot\'s own'),
     'max_start_offset_m': (0.01, 'largest distance [m] of a path start from the end point'),
@@ -106,6 +108,8 @@ class PlannerNode(Node):
             zero_end_velocity=p['zero_end_velocity'],
             poly_samples=p['poly.samples'], poly_k_min=p['poly.k_min'],
             poly_k_max=p['poly.k_max'], poly_max_evaluations=p['poly.max_evaluations'],
+            poly_margin_target=(float('inf') if p['poly.margin_target'] < 0
+                                else p['poly.margin_target']),
             max_start_offset_m=p['max_start_offset_m'],
             circle=CircleConfig(radius_m=p['circle.radius_m'], plane=p['circle.plane'],
                                 period_s=p['circle.period_s'],
