@@ -297,6 +297,7 @@ class JointControlLoop:
         self._ref: Optional[Union[TrajectoryInput, GoalInput]] = None
         self._ref_error: Optional[str] = None
         self._plane_pending = False
+        self._notice: Optional[str] = None       # an ignored input, reported once as WARN
         self._plane_target: Optional[np.ndarray] = None
         self._mode: Optional[Mode] = None
         self._q_hold: Optional[np.ndarray] = None
@@ -348,9 +349,12 @@ class JointControlLoop:
                     self._plane_target = p_end
                     self.vsdh.set_goal(p_end)
             elif isinstance(ref, GoalInput):
-                point = check_vector(ref.point, 3, 'goal_point')
                 if self.law is not Law.VSDH:
-                    raise ControllerInputError(f'goal_point is used by law vsdh only, not {self.law.value}')
+                    # a goal for the planner, not for this law: the current reference stays
+                    self._notice = (f'goal_point ignored: it is used by law vsdh only, not '
+                                    f'{self.law.value}')
+                    return
+                point = check_vector(ref.point, 3, 'goal_point')
                 self._plane_target = point
                 self.vsdh.set_goal(point)
             else:
@@ -383,6 +387,9 @@ class JointControlLoop:
                                  'publishing nothing', values=values)]
         problems = []
         level = Level.OK
+        if self._notice is not None:
+            problems.append(self._notice)
+            level, self._notice = Level.WARN, None
         state_age = now_s - self._state_s
         state_fault = None
         if self._state_error is not None:

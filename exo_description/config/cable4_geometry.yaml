@@ -22,11 +22,14 @@
 # point in the flexion plane the cables cannot act on the elbow moment normal to the flexion
 # axis (the forearm weight's varus/valgus moment, index 2.6 on this motion), which then bounds
 # Eq. 13's min-max from below whatever the tensions.
-# Figures with this file (x_i -> x_f every 5th of 200 samples, placed motors): largest
-# shoulder-force index min_norm 2.35 -> safety 1.96 (-16 %; with the earlier geometry
-# 1.98 -> 3.76, +90 %), largest elbow-force index 3.13 -> 1.79. With the motor angles below the
-# paper points are held at rest with tensions at least 34 N (x_i) and 29 N (x_f) inside their
-# bounds.
+# Figures with this file (x_i -> x_f every 5th of 200 samples): largest shoulder-force index
+# min_norm 2.35 -> safety 1.96 (-16 %; with the earlier geometry 1.98 -> 3.76, +90 %), largest
+# elbow-force index 3.13 -> 1.79. The motor angles below are where the static-workspace
+# optimiser (exo_planner.static_workspace, paper 002 Sec. III-B; MFUV grid 3 x 7 x 7, 20
+# restarts) puts them: 144 of 147 grid wrist points holdable (the hand-placed angles
+# [0.143, -0.377, 2.634, 1.298, -0.584, 3.494] held 82), as the paper moves the arm only after
+# that optimisation. The paper points are held at rest with tensions at least 26 N (x_i) and
+# 24 N (x_f) inside their bounds.
 #
 # To describe your own device, copy this file and pass it to
 #   load_robot('/path/cable4.urdf', cable_geometry='/path/my_geometry.yaml').
@@ -39,8 +42,8 @@ shoulder_cuff:
   radius_m: 0.14
   axis_a: [-1.0, 0.0, 0.0]
   axis_b: [0.0, 0.0, 1.0]
-# angular positions of the 6 motors on the cuff [rad], motor i drives cable i+1
-# (settable: paper 002 Sec. III-B optimises them; see Robot.with_motor_angles)
+# angular positions of the 6 motors on the cuff [rad], motor i drives cable i+1, as placed by
+# the static-workspace optimiser (settable: see Robot.with_motor_angles)
 motor_angles_rad: [-0.159, 2.196, 2.546, 3.927, 3.618, -0.460]
 cables:
   # upper-arm cuff: attachments 0.09-0.145 m below the shoulder centre, 0.055-0.075 m from the

@@ -53,17 +53,19 @@ def test_paper001_vsdh_reaches_the_target_and_keeps_the_plane(out_dir):
     assert v['plane_distance_max_mm'] < 10.0
 
 
-def test_paper002_tensions_from_the_allocator_stay_in_bounds(out_dir):
+def test_paper002_cable_arm_tracks_with_tensions_in_bounds_and_safety_lowers_shoulder_force(
+        out_dir):
     run = _run('paper002_min_norm', out_dir)
     f = analysis.cables(run, 'cable4').values
-    print(f)
+    print(f"joint tracking error max {f['joint_error_max_rad']:.4f} rad, end point "
+          f"{f['tracking_error_max_mm']:.2f} mm; tensions {f['tension_min_n']:.1f}.."
+          f"{f['tension_max_n']:.1f} N; shoulder-force index on this motion min_norm "
+          f"{f['offline_shoulder_index_min_norm']:.3f}, safety {f['offline_shoulder_index_safety']:.3f}")
     assert f['tensions_within_bounds']
     assert run.counts.get('cable_command', 0) > 100
-    # The tracking error is reported, not asserted: over DDS the light shoulder rotation of the
-    # cable arm, with the cables' unmodelled geometric stiffness, sometimes diverges when this
-    # VM stalls a process for tens of ms mid-motion (see the README's limitations); the
-    # closed loop itself is checked without DDS in tests/exo_controller/test_computed_torque.py.
-    print(f"joint tracking error max {f['joint_error_max_rad']:.4f} rad")
+    assert f['joint_error_max_rad'] < 0.1
+    # paper 002 Sec. V: Eq. 13's tensions lower the largest shoulder force by 10-50 %
+    assert f['offline_shoulder_index_safety'] <= 0.9 * f['offline_shoulder_index_min_norm']
 
 
 def test_can_ppm_circle_tracks_through_emulated_epos4(out_dir):

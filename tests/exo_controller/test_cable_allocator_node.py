@@ -107,12 +107,12 @@ def test_allocator_follows_valid_commands_and_never_uses_bad_or_stale_ones(ros, 
         assert np.allclose(t, hold_t, atol=1e-4) or np.allclose(t, want1, atol=1e-4)
     assert not np.allclose(hold_t, want_bad, atol=1e-3)
 
-    # an infeasible command: nearest admissible tensions, reported infeasible, still in bounds
+    # an infeasible command: gravity plus the feasible fraction of the rest, reported infeasible
     tau_inf = np.array([40.0, -30.0, 20.0, 10.0])
     want_inf = alloc.allocate(Q0, tau_inf)
     assert not want_inf.feasible
     publish_until(command(ros, robot, tau_inf), lambda: sent(want_inf.tensions_n),
-                  'nearest tensions of an infeasible command')
+                  'the scaled tensions of an infeasible command')
     ros.wait_for(lambda: (s := last_status(diags)) is not None and s.values.get('feasible') == 'False'
                  and s.values.get('mode') == 'command', 30.0, 'diagnostics feasible=False')
 

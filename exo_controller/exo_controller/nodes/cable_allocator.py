@@ -5,7 +5,8 @@ Subscribes `joint_command` (sensor_msgs/JointState, effort [N m] by joint name) 
 (sensor_msgs/JointState, names = robot.cable_names, effort = tension [N]), so tensions follow
 the command rate. A watchdog at `rate_hz` covers lost input: when no valid command arrived for
 `input_timeout_s`, it publishes the tensions that hold the arm still at the last measured q
-(gravity only), or t_min when that is infeasible or no joint state was ever received.
+(gravity only), or t_min when that is infeasible or no joint state was ever received. A command
+the cables cannot make is sent as gravity plus the largest feasible fraction of the rest.
 
 Never sent: tensions from a stale command (stamp older than `input_timeout_s`), a malformed one
 (unknown or missing names, wrong lengths), a non-finite one, or one that arrives while
@@ -209,6 +210,9 @@ class CableAllocatorNode(Node):
                 level, message = Level.WARN, 'waiting for input'
             elif self._mode in ('hold', 't_min'):
                 level, message = Level.WARN, f'input lost: sending {self._mode} tensions'
+            elif not r.feasible and r.scale < 1.0:
+                level, message = Level.WARN, (f'infeasible command: gravity plus {r.scale:.3f} of '
+                                              'the rest sent')
             elif not r.feasible:
                 level, message = Level.WARN, 'infeasible command: nearest admissible tensions sent'
             else:
@@ -216,7 +220,8 @@ class CableAllocatorNode(Node):
         values = {'method': self.allocator.method.value, 'mode': self._mode,
                   'rejected': self._rejected, 'last_error': self._last_error}
         if r is not None:
-            values.update({'feasible': r.feasible, 'residual_nm': f'{r.residual_nm:.3e}',
+            values.update({'feasible': r.feasible, 'scale': f'{r.scale:.4f}',
+                           'residual_nm': f'{r.residual_nm:.3e}',
                            'margin_n': f'{r.margin_n:.4f}',
                            'solve_time_s': f'{r.solve_time_s:.6f}', 'status': r.status,
                            'tensions_n': ' '.join(f'{x:.3f}' for x in r.tensions_n)})

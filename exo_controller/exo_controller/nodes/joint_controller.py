@@ -1,6 +1,7 @@
 """joint_controller node: runs one control law for an arm on a timer at `rate_hz`.
 
-Subscribes `joint_states` (STATE), `joint_trajectory` (PLAN), `goal_point` (GOAL, VSDH);
+Subscribes `joint_states` (STATE), `joint_trajectory` (PLAN), and `goal_point` (GOAL) under
+law vsdh only (otherwise a goal is the planner's, and must not disturb the trajectory followed);
 publishes `joint_command` (COMMAND: effort, or position + velocity for law `position`) and
 `diagnostics`. All per-cycle logic lives in `exo_controller.joint_control.JointControlLoop`;
 this module declares parameters, converts messages and wires topics. Defaults come from
@@ -26,7 +27,7 @@ from exo_msgs_py.conversions import (Level, Status, arrays_to_joint_state, joint
                                      trajectory_to_arrays)
 from exo_msgs_py.errors import ExoError
 
-from exo_controller.joint_control import (PARAMETERS, GoalInput, JointControlLoop, LoopParams,
+from exo_controller.joint_control import (PARAMETERS, GoalInput, JointControlLoop, Law, LoopParams,
                                           RejectedInput, StateInput, TrajectoryInput,
                                           load_defaults)
 
@@ -104,7 +105,8 @@ class JointController(Node):
         self.create_subscription(JointState, topics.JOINT_STATES, self._on_state, qos.STATE)
         self.create_subscription(JointTrajectory, topics.JOINT_TRAJECTORY, self._on_trajectory,
                                  qos.PLAN)
-        self.create_subscription(PointStamped, topics.GOAL_POINT, self._on_goal, qos.GOAL)
+        if self.loop.law is Law.VSDH:
+            self.create_subscription(PointStamped, topics.GOAL_POINT, self._on_goal, qos.GOAL)
         self._diag_period_s = 1.0 / max(self.get_parameter('diagnostics_rate_hz').value, 1e-3)
         self._last_diag = (None, None, -1e9)
         self.timer = self.create_timer(1.0 / self.params.rate_hz, self._on_timer)

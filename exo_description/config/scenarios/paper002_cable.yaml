@@ -20,9 +20,9 @@ joint_controller:
     law: computed_torque
     rate_hz: 200.0
     computed_torque:              # stiffer than the robot default (100/20/300) for tracking,
-      kp: [200.0, 200.0, 200.0, 200.0]    # yet kp 400 rings with a 40 ms loop delay (an
-      kd: [28.0, 28.0, 28.0, 28.0]        # offline loop of these nodes' code with 80 ms stalls
-      ki: [400.0, 400.0, 400.0, 400.0]    # twice a second: worst joint error 0.19 rad vs 1.6)
+      kp: [200.0, 200.0, 200.0, 200.0]    # yet a steady 40 ms loop delay swings kp 400 to a
+      kd: [28.0, 28.0, 28.0, 28.0]        # 0.11 rad joint error (kp 200: 0.03 rad; offline
+      ki: [400.0, 400.0, 400.0, 400.0]    # loop of these nodes' code, README limitations)
 cable_allocator:
   ros__parameters:
     robot: cable4
