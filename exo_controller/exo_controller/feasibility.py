@@ -27,6 +27,7 @@ import numpy as np
 from scipy.optimize import linprog
 
 from .errors import ControllerInputError
+from .safety import check_vector
 
 __all__ = ['TensionFeasibility', 'MarginSolution', 'max_margin', 'max_margin_batch',
            'nullspace_split', 'check_bounds']
@@ -255,9 +256,9 @@ class TensionFeasibility:
 
     def solve(self, q, qd, qdd) -> MarginSolution:
         """The margin LP's solution for the state (q [rad], qd [rad/s], qdd [rad/s^2])."""
-        q = self._vector(q, 'q')
-        qd = self._vector(qd, 'qd')
-        qdd = self._vector(qdd, 'qdd')
+        q = check_vector(q, self.robot.nq, 'q')
+        qd = check_vector(qd, self.robot.nq, 'qd')
+        qdd = check_vector(qdd, self.robot.nq, 'qdd')
         tau = self.robot.inverse_dynamics(q, qd, qdd)
         return max_margin(self.robot.cable_jacobian(q), tau, self.t_min, self.t_max)
 
@@ -290,10 +291,3 @@ class TensionFeasibility:
                                           self.t_min, self.t_max)
         return consistent & (margins >= 0.0), margins
 
-    def _vector(self, value, name: str) -> np.ndarray:
-        arr = np.asarray(value, dtype=float)
-        if arr.shape != (self.robot.nq,):
-            raise ControllerInputError(f'{name}.shape={arr.shape} but robot.nq={self.robot.nq}')
-        if not np.all(np.isfinite(arr)):
-            raise ControllerInputError(f'{name}={arr} is not finite')
-        return arr

@@ -33,6 +33,7 @@ import numpy as np
 import pinocchio as pin
 
 from .errors import ControllerInputError
+from .safety import check_vector
 
 __all__ = ['CRITICAL_VALUES', 'REACTION_NAMES', 'JointReactions', 'ReactionMap',
            'ReactionModel']
@@ -179,7 +180,7 @@ class ReactionModel:
 
         An independent check of `robot.cable_jacobian` (= -(d lengths / d q)^T).
         """
-        q = self._vector(q, 'q')
+        q = check_vector(q, self.model.nq, 'q')
         self._update(q)
         axes = self._axes()
         jac = np.zeros((self.model.nv, self.n_cables))
@@ -206,9 +207,9 @@ class ReactionModel:
 
     def reaction_map(self, q, qd, qdd) -> ReactionMap:
         """Eq. 12 as affine functions of T at the state (q, qd, qdd)."""
-        q = self._vector(q, 'q')
-        qd = self._vector(qd, 'qd')
-        qdd = self._vector(qdd, 'qdd')
+        q = check_vector(q, self.model.nq, 'q')
+        qd = check_vector(qd, self.model.nq, 'qd')
+        qdd = check_vector(qdd, self.model.nq, 'qdd')
         self._update(q)
         dyn = self._transmitted(q, qd, qdd)
         unit = self._unit_forces()
@@ -227,9 +228,9 @@ class ReactionModel:
 
     def reactions(self, q, qd, qdd, tensions) -> JointReactions:
         """Shoulder and elbow reactions, axis moments and safety indices for tensions T [N]."""
-        q = self._vector(q, 'q')
-        qd = self._vector(qd, 'qd')
-        qdd = self._vector(qdd, 'qdd')
+        q = check_vector(q, self.model.nq, 'q')
+        qd = check_vector(qd, self.model.nq, 'qd')
+        qdd = check_vector(qdd, self.model.nq, 'qdd')
         t = np.asarray(tensions, dtype=float)
         if t.shape != (self.n_cables,) or not np.all(np.isfinite(t)):
             raise ControllerInputError(f'tensions.shape={t.shape} must be ({self.n_cables},) '
@@ -256,13 +257,6 @@ class ReactionModel:
                               axis_moments_nm=axis_moments,
                               safety_indices=np.linalg.norm(vec, axis=1) / self.critical)
 
-    def _vector(self, value, name: str) -> np.ndarray:
-        arr = np.asarray(value, dtype=float)
-        if arr.shape != (self.model.nq,):
-            raise ControllerInputError(f'{name}.shape={arr.shape} but robot.nq={self.model.nq}')
-        if not np.all(np.isfinite(arr)):
-            raise ControllerInputError(f'{name}={arr} is not finite')
-        return arr
 
 
 def _unit(v: np.ndarray) -> np.ndarray:

@@ -44,6 +44,7 @@ import scipy.sparse as sp
 from scipy.optimize import linprog, lsq_linear
 
 from .errors import ControllerInputError
+from .safety import check_vector
 from .feasibility import check_bounds, nullspace_split
 
 __all__ = ['AllocationMethod', 'AllocationResult', 'TensionSolver', 'TensionAllocator']
@@ -349,8 +350,8 @@ class TensionAllocator:
         """Tensions [N] that make the joint torque `tau` [N m] at configuration q [rad]; when
         no admissible T makes it, gravity plus the largest feasible fraction of the rest."""
         start = time.perf_counter()
-        q = self._vector(q, 'q')
-        tau = self._vector(tau, 'tau')
+        q = check_vector(q, self.robot.nq, 'q')
+        tau = check_vector(tau, self.robot.nq, 'tau')
         jac = self.robot.cable_jacobian(q)
         result = self._solve(jac, q, tau, qd, qdd)
         if result.feasible:
@@ -371,22 +372,15 @@ class TensionAllocator:
     def _solve(self, jac, q, tau, qd, qdd) -> AllocationResult:
         reaction = None
         if self._reaction is not None:
-            qd = np.zeros(self.robot.nq) if qd is None else self._vector(qd, 'qd')
+            qd = np.zeros(self.robot.nq) if qd is None else check_vector(qd, self.robot.nq, 'qd')
             qdd = (self.robot.forward_dynamics(q, qd, tau) if qdd is None
-                   else self._vector(qdd, 'qdd'))
+                   else check_vector(qdd, self.robot.nq, 'qdd'))
             reaction = self._reaction.reaction_map(q, qd, qdd)
         return self.solver.solve(jac, tau, reaction)
 
     def hold(self, q) -> AllocationResult:
         """Tensions that hold the arm still at q against gravity (qd = qdd = 0)."""
-        q = self._vector(q, 'q')
+        q = check_vector(q, self.robot.nq, 'q')
         zero = np.zeros(self.robot.nq)
         return self.allocate(q, self.robot.gravity_torque(q), zero, zero)
 
-    def _vector(self, value, name: str) -> np.ndarray:
-        arr = np.asarray(value, dtype=float)
-        if arr.shape != (self.robot.nq,):
-            raise ControllerInputError(f'{name}.shape={arr.shape} but robot.nq={self.robot.nq}')
-        if not np.all(np.isfinite(arr)):
-            raise ControllerInputError(f'{name}={arr} is not finite')
-        return arr

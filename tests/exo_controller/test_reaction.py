@@ -136,8 +136,8 @@ def test_safety_is_the_min_max_of_the_indices_against_a_brute_force_grid(robot):
         assert best <= grid_best + 1e-9, (k, best, grid_best)
 
 
-def test_safety_lowers_the_largest_index_along_the_paper_motion(placed_robot):
-    robot = placed_robot
+def indices_along_paper_motion(robot):
+    """Safety indices (samples, 4) of min_norm and of safety at every 5th sample of the motion."""
     model = ReactionModel(robot)
     mn, sf = TensionAllocator(robot, 'min_norm'), TensionAllocator(robot, 'safety')
     q, qd, qdd = paper_motion(robot)
@@ -148,7 +148,11 @@ def test_safety_lowers_the_largest_index_along_the_paper_motion(placed_robot):
         assert a.feasible and b.feasible
         r_mn.append(model.reactions(q[k], qd[k], qdd[k], a.tensions_n).safety_indices)
         r_sf.append(model.reactions(q[k], qd[k], qdd[k], b.tensions_n).safety_indices)
-    r_mn, r_sf = np.array(r_mn), np.array(r_sf)
+    return np.array(r_mn), np.array(r_sf)
+
+
+def test_safety_lowers_the_largest_index_along_the_paper_motion(placed_robot):
+    r_mn, r_sf = indices_along_paper_motion(placed_robot)
     assert np.all(r_sf.max(axis=1) <= r_mn.max(axis=1) + 1e-9)       # Eq. 13 at every sample
     assert r_sf.max() <= 0.9 * r_mn.max()                             # largest index over the motion
 
@@ -160,18 +164,8 @@ def test_safety_lowers_the_max_shoulder_force_index_by_ten_percent(placed_robot)
     plane, the elbow moment normal to the flexion axis does not depend on T and bounds the
     min-max from below, so Eq. 13 need not lower the shoulder force at all.
     """
-    robot = placed_robot
-    model = ReactionModel(robot)
-    mn, sf = TensionAllocator(robot, 'min_norm'), TensionAllocator(robot, 'safety')
-    q, qd, qdd = paper_motion(robot)
-    fs_mn, fs_sf = [], []
-    for k in range(0, SAMPLES, 5):
-        tau = robot.inverse_dynamics(q[k], qd[k], qdd[k])
-        a, b = mn.allocate(q[k], tau, qd[k], qdd[k]), sf.allocate(q[k], tau, qd[k], qdd[k])
-        assert a.feasible and b.feasible
-        fs_mn.append(model.reactions(q[k], qd[k], qdd[k], a.tensions_n).safety_indices[0])
-        fs_sf.append(model.reactions(q[k], qd[k], qdd[k], b.tensions_n).safety_indices[0])
-    assert max(fs_sf) <= 0.9 * max(fs_mn)
+    r_mn, r_sf = indices_along_paper_motion(placed_robot)
+    assert r_sf[:, 0].max() <= 0.9 * r_mn[:, 0].max()
 
 
 def test_bad_input_raises(robot):

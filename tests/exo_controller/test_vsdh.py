@@ -3,6 +3,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from cable4_motion import rk4
+
 from exo_description import load_robot
 from exo_controller.errors import ControllerInputError
 from exo_controller.joint_control import load_loop_params
@@ -90,17 +92,6 @@ def test_lambda_readings_constant_and_penalty_do_not_keep_the_plane(robot):
           {k: f'{v:.2e}' for k, v in out.items()})
     assert out['constraint'] <= 1e-6
     assert out['penalty'] > 1e-3 and out['constant'] > 1e-3
-
-
-def rk4(robot, q, v, tau, dt):
-    def f(q_, v_):
-        return v_, robot.forward_dynamics(q_, v_, tau)
-    k1 = f(q, v)
-    k2 = f(q + dt / 2 * k1[0], v + dt / 2 * k1[1])
-    k3 = f(q + dt / 2 * k2[0], v + dt / 2 * k2[1])
-    k4 = f(q + dt * k3[0], v + dt * k3[1])
-    return (q + dt / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0]),
-            v + dt / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1]))
 
 
 def test_suite_gains_as_a_1khz_sampled_controller(robot):
