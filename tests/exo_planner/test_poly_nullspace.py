@@ -102,6 +102,8 @@ def test_bad_polynomial_input_is_rejected():
         plan_poly_nullspace(QI, QF, -1.0, _speed_cap())
     with pytest.raises(PlannerInputError, match='joint limits'):
         plan_poly_nullspace(QI, QF, 1.0, _speed_cap(), lower=np.zeros(4), upper=np.ones(4))
+    with pytest.raises(PlannerInputError, match='margin_target'):
+        plan_poly_nullspace(QI, QF, 1.0, _speed_cap(), margin_target=float('nan'))
 
 
 X_I = [-0.4731, -0.1698, 0.2536]    # paper 002, Sec. V
