@@ -43,7 +43,8 @@ def _publisher(rate_hz: float, seconds: float, subscribers: int) -> None:
     from sensor_msgs.msg import JointState
 
     from exo_msgs_py import qos
-    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    from exo_msgs_py.node import init as ros_init
+    ros_init(signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node('bench_bag_publisher')
     pubs = [node.create_publisher(JointState, t, qos.STATE) for t in TOPICS]
     deadline = time.monotonic() + 60.0
@@ -88,9 +89,11 @@ def _counter() -> None:
 
     from exo_msgs_py.bag.qos import DEFAULT_DEPTH
     from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    from exo_msgs_py.node import init as ros_init
     stop = []
     signal.signal(signal.SIGINT, lambda *_: stop.append(1))
-    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    ros_init(signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node('bench_bag_counter')
     count = [0]
 

@@ -16,6 +16,8 @@ from typing import Any, Callable, Optional
 
 import yaml
 
+from exo_msgs_py.dds import configure_environment
+
 VENV = Path(sys.executable).parent.parent
 
 
@@ -51,6 +53,7 @@ def ros_env(domain_id: int) -> dict:
     env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     env['ROS_DOMAIN_ID'] = str(domain_id)
     env.setdefault('RMW_IMPLEMENTATION', 'rmw_fastrtps_cpp')
+    configure_environment(env)     # the suite's UDP user-data profile, as every node sets it
     env['PYTHONUNBUFFERED'] = '1'
     env['RCUTILS_COLORIZED_OUTPUT'] = '0'
     return env
@@ -142,6 +145,7 @@ class RosHarness:
             import rclpy
             from rclpy.executors import SingleThreadedExecutor
             os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+            configure_environment()
             self._context = rclpy.Context()
             rclpy.init(context=self._context, domain_id=self.domain_id)
             self._node = rclpy.create_node(f'test_probe_{os.getpid()}', context=self._context)

@@ -1,28 +1,36 @@
 """The suite's Jazzy node skeleton in one place: init, spin, clean shutdown, start-up errors.
 
-`rclpy.init` / `rclpy.spin` / `destroy_node` / `try_shutdown`, with Ctrl-C and external
+`init` is rclpy.init after the suite's DDS set-up (`dds.configure_environment`);
+`spin` is `init` / `rclpy.spin` / `destroy_node` / `try_shutdown`, with Ctrl-C and external
 shutdown as a normal end, a start-up error (bad parameter, unknown robot) as a fatal log line
 and an exit code instead of a traceback, and the RuntimeError rclpy raises when a take is
 interrupted by the shutdown signal treated as the end it is.
 """
 from __future__ import annotations
 
-from typing import Callable, Optional, Sequence, Tuple, Type
+from typing import Any, Callable, Optional, Sequence, Tuple, Type
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
+from .dds import configure_environment
 from .errors import ExoError
 
-__all__ = ['spin']
+__all__ = ['init', 'spin']
+
+
+def init(args: Optional[Sequence[str]] = None, **kwargs: Any) -> None:
+    """rclpy.init for a suite process: user data over UDP loopback unless a profile is chosen."""
+    configure_environment()
+    rclpy.init(args=args, **kwargs)
 
 
 def spin(factory: Callable[[], Node], name: str, args: Optional[Sequence[str]] = None,
          start_errors: Tuple[Type[BaseException], ...] = (ExoError,),
          exit_code: int = 1) -> None:
     """Build the node with `factory` and spin it until shutdown; exit `exit_code` on a start error."""
-    rclpy.init(args=args)
+    init(args)
     node = None
     try:
         node = factory()

@@ -48,6 +48,8 @@ def stop_publisher(proc: subprocess.Popen, log: Path, timeout_s: float = 20.0) -
     try:
         proc.wait(timeout_s)
     except subprocess.TimeoutExpired:
+        proc.send_signal(signal.SIGUSR1)   # faulthandler: the stacks go to the log
+        time.sleep(1.0)
         os.killpg(proc.pid, signal.SIGKILL)
         proc.wait(5.0)
         raise AssertionError(f'publisher did not stop:\n{log.read_text()}')

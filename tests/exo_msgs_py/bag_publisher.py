@@ -5,6 +5,7 @@ time. Prints 'READY' once publishing starts and 'SENT <n>' when it stops (SIGINT
 --seconds), so the test can count what must be in the bag.
 """
 import argparse
+import faulthandler
 import math
 import signal
 import sys
@@ -12,10 +13,11 @@ import time
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from exo_msgs_py.node import init as ros_init
 
 # Reliable with a deep history: after a VM stall the loop publishes its backlog in a burst, and
 # a keep-last-10 writer (exo_msgs_py.qos.STATE) would overwrite samples the recorder has not
@@ -32,10 +34,12 @@ def main() -> None:
     p.add_argument('--wait-subscribers', type=int, default=1)
     p.add_argument('--stamps-out', help='write the publish stamps [ns] (one per line) here')
     opts = p.parse_args()
+    # a stuck publisher can be asked where it is: the test sends SIGUSR1 before it kills
+    faulthandler.register(signal.SIGUSR1, all_threads=True)
     stop = []
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.append(1))
-    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    ros_init(signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node(f'bag_test_publisher_{opts.topic}')
     pub = node.create_publisher(JointState, opts.topic, QOS)
     sent = 0

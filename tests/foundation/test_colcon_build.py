@@ -61,6 +61,10 @@ def test_colcon_build_lays_out_what_ros2_run_looks_up(workspace):
         for exe in console_scripts(pkg):
             path = install / pkg / 'lib' / pkg / exe
             assert path.is_file() and os.access(path, os.X_OK), f'{path} is not an executable'
+    # the Fast DDS profile every suite process points at (exo_msgs_py.dds) is package data
+    profiles = list(install.glob('exo_msgs_py/lib/python3*/site-packages/exo_msgs_py/'
+                                 'fastdds_udp_user_data.xml'))
+    assert len(profiles) == 1, 'the Fast DDS profile is not installed with exo_msgs_py'
 
 
 @pytest.mark.slow

@@ -42,6 +42,7 @@ from exo_msgs_py import qos, topics
 from exo_msgs_py.errors import ExoError
 from exo_msgs_py.conversions import Level, Status, arrays_to_joint_state, \
     statuses_to_diagnostic_array
+from exo_msgs_py.node import init as ros_init
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.exceptions import InvalidParameterTypeException
 from rclpy.executors import ExternalShutdownException
@@ -611,7 +612,7 @@ class HardwareBridge(Node):
 
 
 def main(args=None) -> int:
-    rclpy.init(args=args)
+    ros_init(args)
     node = None
     code = 0
     try:

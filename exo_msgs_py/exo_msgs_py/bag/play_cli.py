@@ -9,6 +9,7 @@ import rclpy
 from rclpy.executors import ExternalShutdownException
 from .record import split_ros_args
 
+from ..node import init as ros_init
 from .errors import BagError
 from .play import Player, PlayOptions
 from .qos import DEFAULT_DEPTH
@@ -44,7 +45,7 @@ def main(args: Optional[list] = None) -> int:
     user_args, ros_args = split_ros_args(sys.argv[1:] if args is None else list(args))
     opts = build_parser().parse_args(user_args)
     argv = ['bag_play', *ros_args]
-    rclpy.init(args=argv)
+    ros_init(argv)
     node = None
     status = 0
     try:

@@ -18,6 +18,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
+from ..node import init as ros_init
 from .errors import BagError, UnknownTypeError
 from .qos import DEFAULT_DEPTH, subscription_qos, to_bag_qos
 from .types import message_class
@@ -116,7 +117,7 @@ def record(output: Path | str, topics: Optional[Sequence[str]] = None, storage: 
         raise
     node = None
     try:
-        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+        ros_init(args, signal_handler_options=SignalHandlerOptions.NO)
         node = Recorder(writer, topics, depth)
         executor = SingleThreadedExecutor()
         executor.add_node(node)
