@@ -131,9 +131,11 @@ class RosHarness:
             argv += ['--ros-args', *extra]
         return self.start_argv(name, argv)
 
-    def start_argv(self, name: str, argv: list) -> NodeProcess:
-        """Start any command line in this test's ROS environment (e.g. a colcon-installed file)."""
-        p = NodeProcess(name, [str(a) for a in argv], self.env, self.log_dir / f'{name}.log')
+    def start_argv(self, name: str, argv: list, env: Optional[dict] = None) -> NodeProcess:
+        """Start any command line in this test's ROS environment (e.g. a colcon-installed file);
+        `env` entries override that environment for this process only."""
+        p = NodeProcess(name, [str(a) for a in argv], {**self.env, **(env or {})},
+                        self.log_dir / f'{name}.log')
         self.processes.append(p)
         return p
 
