@@ -111,7 +111,8 @@ def table_rows(figs: dict) -> list:
         rows.append((f'000 over CAN, {mode.upper()}',
                      'end-point error, measured vs plan, max after 1 s',
                      f'{f.values["tracking_error_after_1s_mm"]:.2f} mm{ref}',
-                     'experiment: PPM at 20 Hz tracks the circle'))
+                     'experiment: PPM at 20 Hz tracks the circle' if mode == 'ppm'
+                     else '- (the experiment used PPM)'))
     return rows
 
 
