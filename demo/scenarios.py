@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Optional
 
+import numpy as np
 import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -128,9 +129,14 @@ def run(scenario: Scenario, out_dir: Path, progress: Callable[[str], None] = pri
         if scenario.trigger != 'goal_point_controller':
             duration = plans[-1].points[-1].time_from_start
             motion_s = duration.sec + duration.nanosec * 1e-9 + scenario.motion_s
+            t_start = stamp(states[-1])
         else:
+            # the window runs from the motion's onset, however long the goal took to arrive
             motion_s = scenario.motion_s
-        t_start = stamp(states[-1])
+            q0 = np.asarray(states[-1].position)
+            ros.wait_for(lambda: np.max(np.abs(np.asarray(states[-1].position) - q0)) > 1e-3,
+                         30.0, 'the arm to start moving towards the goal point')
+            t_start = stamp(states[-1])
         ros.wait_for(lambda: stamp(states[-1]) >= t_start + motion_s, motion_s * 4 + 60.0,
                      f'{motion_s:.1f} s of motion')
         recorder.stop(timeout_s=20.0)
