@@ -123,20 +123,17 @@ def run(scenario: Scenario, out_dir: Path, progress: Callable[[str], None] = pri
         n_plans = len(plans)
         send = _trigger(ros, scenario)
         if scenario.trigger == 'goal_point_controller':
-            send()
-        else:
-            _plan(ros, scenario, send, plans, n_plans)
-        if scenario.trigger != 'goal_point_controller':
-            duration = plans[-1].points[-1].time_from_start
-            motion_s = duration.sec + duration.nanosec * 1e-9 + scenario.motion_s
-            t_start = stamp(states[-1])
-        else:
-            # the window runs from the motion's onset, however long the goal took to arrive
-            motion_s = scenario.motion_s
             q0 = np.asarray(states[-1].position)
+            send()
+            # the window runs from the motion's onset, however long the goal took to arrive
             ros.wait_for(lambda: np.max(np.abs(np.asarray(states[-1].position) - q0)) > 1e-3,
                          30.0, 'the arm to start moving towards the goal point')
-            t_start = stamp(states[-1])
+            motion_s = scenario.motion_s
+        else:
+            _plan(ros, scenario, send, plans, n_plans)
+            duration = plans[-1].points[-1].time_from_start
+            motion_s = duration.sec + duration.nanosec * 1e-9 + scenario.motion_s
+        t_start = stamp(states[-1])
         ros.wait_for(lambda: stamp(states[-1]) >= t_start + motion_s, motion_s * 4 + 60.0,
                      f'{motion_s:.1f} s of motion')
         recorder.stop(timeout_s=20.0)

@@ -290,4 +290,3 @@ class TensionFeasibility:
         margins, _, consistent = _margins(jac, tau.reshape(len(q), self.robot.nq),
                                           self.t_min, self.t_max)
         return consistent & (margins >= 0.0), margins
-

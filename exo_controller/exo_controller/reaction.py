@@ -258,7 +258,6 @@ class ReactionModel:
                               safety_indices=np.linalg.norm(vec, axis=1) / self.critical)
 
 
-
 def _unit(v: np.ndarray) -> np.ndarray:
     n = float(np.linalg.norm(v))
     if n < 1e-12:

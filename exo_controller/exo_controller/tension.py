@@ -44,8 +44,8 @@ import scipy.sparse as sp
 from scipy.optimize import linprog, lsq_linear
 
 from .errors import ControllerInputError
-from .safety import check_vector
 from .feasibility import check_bounds, nullspace_split
+from .safety import check_vector
 
 __all__ = ['AllocationMethod', 'AllocationResult', 'TensionSolver', 'TensionAllocator']
 
@@ -162,13 +162,18 @@ class TensionSolver:
         b_vec = np.concatenate([base, self.t_max, [1.0], -self.t_min, [0.0]])
         cost = np.zeros(m + 1)
         cost[m] = -1.0
-        cones = [clarabel.ZeroConeT(n), clarabel.NonnegativeConeT(2 * (m + 1))]
-        solution = clarabel.DefaultSolver(sp.csc_matrix((m + 1, m + 1)), cost,
-                                          sp.csc_matrix(a_mat), b_vec, cones,
-                                          self._clarabel_settings).solve()
+        x = self._conic(cost, a_mat, b_vec,
+                        [clarabel.ZeroConeT(n), clarabel.NonnegativeConeT(2 * (m + 1))])
+        return None if x is None else float(np.clip(x[m], 0.0, 1.0))
+
+    def _conic(self, cost, a_mat, b_vec, cones) -> Optional[np.ndarray]:
+        """Clarabel's min cost.x s.t. b - A x in cones (no quadratic term); None unless solved."""
+        n = cost.shape[0]
+        solution = clarabel.DefaultSolver(sp.csc_matrix((n, n)), cost, sp.csc_matrix(a_mat),
+                                          b_vec, cones, self._clarabel_settings).solve()
         if str(solution.status) not in ('Solved', 'AlmostSolved'):
             return None
-        return float(np.clip(solution.x[m], 0.0, 1.0))
+        return np.asarray(solution.x, dtype=float)
 
     # -- methods ---------------------------------------------------------------------------
     def _min_norm(self, jac, tau):
@@ -266,13 +271,10 @@ class TensionSolver:
         cost = np.zeros(d + 1)
         cost[d] = 1.0
         cones = [clarabel.NonnegativeConeT(2 * m_cab)] + [clarabel.SecondOrderConeT(dim + 1)] * k
-        solution = clarabel.DefaultSolver(sp.csc_matrix((d + 1, d + 1)), cost,
-                                          sp.csc_matrix(a_mat), b_vec, cones,
-                                          self._clarabel_settings).solve()
-        status = str(solution.status)
-        if status not in ('Solved', 'AlmostSolved'):
+        x = self._conic(cost, a_mat, b_vec, cones)
+        if x is None:
             return self._nearest(jac, tau)
-        m_opt = np.asarray(solution.x, dtype=float)[:d]
+        m_opt = x[:d]
         index = float(np.max(np.linalg.norm(base + slope @ m_opt, axis=1)))
         return t_bar + null_basis @ m_opt, True, f'safety max index={index:.6g}'
 
@@ -383,4 +385,3 @@ class TensionAllocator:
         q = check_vector(q, self.robot.nq, 'q')
         zero = np.zeros(self.robot.nq)
         return self.allocate(q, self.robot.gravity_torque(q), zero, zero)
-

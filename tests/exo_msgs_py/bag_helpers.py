@@ -49,7 +49,10 @@ def stop_publisher(proc: subprocess.Popen, log: Path, timeout_s: float = 20.0) -
         proc.wait(timeout_s)
     except subprocess.TimeoutExpired:
         proc.send_signal(signal.SIGUSR1)   # faulthandler: the stacks go to the log
-        time.sleep(1.0)
+        deadline = time.monotonic() + 5.0
+        while 'most recent call first' not in log.read_text(errors='replace') and \
+                time.monotonic() < deadline:
+            time.sleep(0.05)
         os.killpg(proc.pid, signal.SIGKILL)
         proc.wait(5.0)
         raise AssertionError(f'publisher did not stop:\n{log.read_text()}')

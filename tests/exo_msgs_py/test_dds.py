@@ -42,6 +42,14 @@ def test_other_rmw_implementations_are_left_alone(tmp_path):
     assert PROFILE_ENV not in env
 
 
+def test_a_missing_packaged_profile_leaves_fast_dds_on_its_defaults(tmp_path, monkeypatch):
+    import exo_msgs_py.dds as dds
+    monkeypatch.setattr(dds, 'PROFILE_PATH', tmp_path / 'not_installed.xml')
+    env = {}
+    assert not dds.configure_environment(env, cwd=tmp_path)
+    assert env == {}
+
+
 def test_the_profile_is_a_default_participant_profile_on_udp_loopback():
     root = ET.parse(PROFILE_PATH).getroot()
     participants = root.findall('f:participant', NS)
