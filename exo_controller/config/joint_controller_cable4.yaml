@@ -11,6 +11,16 @@
     htf_steps: 10
     htf_step_threshold: 0.5
     stream_rate_hz: 20.0
+    # Delay compensation (exo_controller/prediction.py): each joint state is predicted to the
+    # instant the command will act, with the model, the commanded torques and the arm's joint
+    # friction below (identify it on your device; these are the sim's values). The gains are
+    # sized for delay_budget of unpredicted delay (tests/exo_controller/test_loop_margin.py).
+    delay_compensation: true
+    delay_budget: 0.04             # [s]
+    command_delay: -1.0            # [s] < 0: as the bridge measures it
+    friction:
+      viscous: 0.5                 # [N m s/rad] per joint (scalar = every joint)
+      coulomb: 0.1                 # [N m]
     vsdh:
       damping: [3.0, 3.0, 1.5, 1.0]
       stiffness: [400.0, 400.0, 400.0]

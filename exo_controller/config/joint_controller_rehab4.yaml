@@ -31,9 +31,9 @@
       stiffness: [800.0, 800.0, 800.0]
       lambda_mode: constraint
       lambda_gain: 50.0
-      plane_omega: 0.0
+      plane_omega: 45.0            # [rad/s] within the delay budget (0 = 0.3 rate_hz)
       plane_zeta: 1.0
-      spring_saturation: 0.05
+      spring_saturation: 0.03      # [m]: keeps the reach within the joint velocity limits
       posture_gain: [10.0, 10.0, 10.0, 10.0]
     pd_gravity:                    # paper 002 Eq. 11, [N m/rad], [N m s/rad]
       kp: [60.0, 60.0, 30.0, 30.0]

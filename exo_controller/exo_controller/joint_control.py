@@ -46,6 +46,8 @@ from .errors import ControllerError, ControllerInputError
 from .htf import HtfSmoother
 from .pd_gravity import PdGravity, joint_gains
 from .position_stream import PositionStream
+from .prediction import StatePredictor
+from .timing import LoopTiming
 from .reference import JointTrajectoryReference
 from .safety import HoldLaw, check_vector, clamp_effort
 from .vsd import VirtualSpringDamper, VsdParams
@@ -102,6 +104,11 @@ class LoopParams:
     command_timeout_s: float = 0.25
     reference_timeout_s: float = 0.0
     stream_rate_hz: float = 20.0
+    delay_compensation: bool = True
+    delay_budget_s: float = 0.04
+    command_delay_s: float = -1.0       # < 0: as the bridge measures it
+    friction_viscous: Sequence[float] = (0.0,)
+    friction_coulomb: Sequence[float] = (0.0,)
 
     @classmethod
     def from_mapping(cls, values: Mapping[str, Any]) -> 'LoopParams':
@@ -132,6 +139,9 @@ PARAMETERS = {
     'vsd.k_s': 'vsd_k_s', 'vsd.b_s': 'vsd_b_s',
     'rate_hz': 'rate_hz', 'command_timeout': 'command_timeout_s',
     'reference_timeout': 'reference_timeout_s', 'stream_rate_hz': 'stream_rate_hz',
+    'delay_compensation': 'delay_compensation', 'delay_budget': 'delay_budget_s',
+    'command_delay': 'command_delay_s',
+    'friction.viscous': 'friction_viscous', 'friction.coulomb': 'friction_coulomb',
 }
 
 
@@ -143,6 +153,7 @@ class StateInput:
     v: Any
     received_s: float
     names: Optional[Sequence[str]] = None
+    stamp_s: Optional[float] = None      # measurement time (loop time base); None: received_s
 
 
 @dataclass(frozen=True)
@@ -252,10 +263,19 @@ class JointControlLoop:
                 raise ControllerInputError(f'{name}={val} must be finite and > 0')
         if not (math.isfinite(params.reference_timeout_s) and params.reference_timeout_s >= 0.0):
             raise ControllerInputError(f'reference_timeout_s={params.reference_timeout_s} must be >= 0')
+        if not (math.isfinite(params.delay_budget_s) and params.delay_budget_s >= 0.0):
+            raise ControllerInputError(f'delay_budget={params.delay_budget_s} must be >= 0 [s]')
+        if not math.isfinite(params.command_delay_s):
+            raise ControllerInputError(f'command_delay={params.command_delay_s} must be finite')
         self.params = params
-        period = 1.0 / params.rate_hz
+        self.period_s = period = 1.0 / params.rate_hz
+        # damping held over the loop's unpredicted delay as well as its period (see prediction.py)
+        damping_period = max(period, params.delay_budget_s)
+        self.max_frequency_rad_s = max_freq = (0.5 / params.delay_budget_s
+                                               if params.delay_budget_s > 0 else None)
         self.hold_law = HoldLaw(robot, _robot_array(params.hold_kp, n, 'hold.kp'),
-                                _robot_array(params.hold_kd, n, 'hold.kd'), period)
+                                _robot_array(params.hold_kd, n, 'hold.kd'), damping_period,
+                                max_freq)
         self.vsdh: Optional[Vsdh] = None
         self.tracker = None
         if self.law is Law.VSDH:
@@ -267,13 +287,15 @@ class JointControlLoop:
             omega = params.plane_omega_rad_s or 0.3 * params.rate_hz
             self.vsdh = Vsdh(robot, _robot_array(params.vsdh_damping, n, 'vsdh.damping'), stiff,
                              params.lambda_mode, params.lambda_gain, omega, params.plane_zeta,
-                             sample_period_s=period,
+                             sample_period_s=damping_period,
                              spring_saturation_m=params.spring_saturation_m,
-                             posture_gain=_robot_array(params.posture_gain, n, 'vsdh.posture_gain'))
+                             posture_gain=_robot_array(params.posture_gain, n, 'vsdh.posture_gain'),
+                             max_frequency_rad_s=max_freq)
         elif self.law is Law.PD_GRAVITY:
             self.tracker = PdGravity(robot, _robot_array(params.pd_kp, n, 'pd_gravity.kp'),
                                      _robot_array(params.pd_kd, n, 'pd_gravity.kd'),
-                                     sample_period_s=period)
+                                     sample_period_s=damping_period,
+                                     max_frequency_rad_s=max_freq)
         elif self.law is Law.COMPUTED_TORQUE:
             self.tracker = ComputedTorque(robot, _robot_array(params.ct_kp, n, 'computed_torque.kp'),
                                           _robot_array(params.ct_kd, n, 'computed_torque.kd'),
@@ -289,10 +311,19 @@ class JointControlLoop:
                                                     k_s=params.vsd_k_s, b_s=params.vsd_b_s),
                                        enabled=vsd_on)
         self.htf = HtfSmoother(n, int(params.htf_steps), params.htf_step_threshold_nm)
+        self.predictor = None
+        if params.delay_compensation and self.law is not Law.POSITION:
+            self.predictor = StatePredictor(
+                robot, max_horizon_s=params.command_timeout_s,
+                viscous_friction=_robot_array(params.friction_viscous, n, 'friction.viscous'),
+                coulomb_friction=_robot_array(params.friction_coulomb, n, 'friction.coulomb'))
+        self.timing = LoopTiming()
         # state
         self._q: Optional[np.ndarray] = None
         self._v: Optional[np.ndarray] = None
         self._state_s: float = -math.inf
+        self._stamp_s: float = -math.inf
+        self._observed_stamp_s: float = -math.inf
         self._state_error: Optional[str] = None
         self._ref: Optional[Union[TrajectoryInput, GoalInput]] = None
         self._ref_error: Optional[str] = None
@@ -305,6 +336,11 @@ class JointControlLoop:
         self._last_output: Optional[np.ndarray] = None
         self._was_state_fault = True
         self._tracked_ref = None
+        self._clamped = False
+        self._command_delay_s: Optional[float] = None
+        self._timing_s = -math.inf
+        self._timing_values: dict = {}
+        self._delay_warning: Optional[str] = None
 
     # -- inputs --------------------------------------------------------------------------
     def set_state(self, state: StateInput) -> None:
@@ -323,6 +359,7 @@ class JointControlLoop:
             self._state_error = str(err)
             return
         self._q, self._v, self._state_s, self._state_error = q, v, float(state.received_s), None
+        self._stamp_s = float(state.received_s if state.stamp_s is None else state.stamp_s)
 
     def set_reference(self, ref: Union[TrajectoryInput, GoalInput, RejectedInput]) -> None:
         if isinstance(ref, RejectedInput):
@@ -407,6 +444,19 @@ class JointControlLoop:
                 self._ref, self._ref_error = None, ref_fault
         q = self._q
         v = self._v if state_fault is None else np.zeros(self.n)
+        command_delay = self.command_delay_s
+        self.timing.add(now_s - self._stamp_s, command_delay)
+        delay_warning = self._delay_check(now_s, values)
+        if self.predictor is not None and state_fault is None:
+            if self._stamp_s != self._observed_stamp_s:
+                self.predictor.observe(q, v, self._stamp_s, command_delay)
+                self._observed_stamp_s = self._stamp_s
+            q, v, horizon = self.predictor.predict(q, v, self._stamp_s, now_s + command_delay,
+                                                   command_delay)
+            values['prediction_s'] = f'{horizon:.4f}'
+        if delay_warning is not None:
+            problems.append(delay_warning)
+            level = max(level, Level.WARN)
         mode = Mode.TRACK
         if state_fault is not None:
             mode = Mode.HOLD
@@ -512,14 +562,63 @@ class JointControlLoop:
                 self.vsd.reset(q, v, tau if self._last_output is None else self._last_output)
             tau = self.vsd.step(tau, q, v, dt)
         tau, clamped = clamp_effort(tau, self.robot.effort_limit)
-        if np.any(clamped):
+        self._clamped = bool(np.any(clamped))
+        if self._clamped:
             level = max(level, Level.WARN)
             problems.append('effort clamped to the URDF limits on '
                             f'{[self.names[i] for i in np.flatnonzero(clamped)]}')
         out = tau if smoothed else self.htf.step(tau)
         self._last_output = out
+        if self.predictor is not None:
+            self.predictor.record(now_s, out)
         values['max_abs_effort_nm'] = f'{float(np.max(np.abs(out))):.3f}'
         return JointCommand(self.names, effort=out, mode=mode), level
+
+    def _delay_check(self, now_s: float, values: dict) -> Optional[str]:
+        """Loop-delay figures every half second; a warning while the unpredicted part of the
+        delay (all of it without compensation) exceeds what the gains are sized for."""
+        if now_s - self._timing_s >= 0.5:
+            self._timing_s = now_s
+            st = self.timing.stats()
+            unpredicted = st.unpredicted_s if self.predictor is not None else st.loop_delay_p99_s
+            self._timing_values = {
+                'state_age_median_ms': f'{1e3 * st.state_age_median_s:.1f}',
+                'state_age_p99_ms': f'{1e3 * st.state_age_p99_s:.1f}',
+                'command_delay_ms': f'{1e3 * st.command_delay_s:.1f}',
+                'loop_delay_median_ms': f'{1e3 * st.loop_delay_median_s:.1f}',
+                'loop_delay_p99_ms': f'{1e3 * st.loop_delay_p99_s:.1f}',
+                'delay_budget_ms': f'{1e3 * self.params.delay_budget_s:.1f}'}
+            budget = max(self.params.delay_budget_s, self.period_s)
+            self._delay_warning = None
+            if st.samples >= 100 and self.law is not Law.POSITION and unpredicted > budget:
+                what = ('unpredicted loop delay (p99 - median)' if self.predictor is not None
+                        else 'loop delay p99 (no delay compensation)')
+                self._delay_warning = (f'{what} {1e3 * unpredicted:.0f} ms exceeds the delay '
+                                       f'budget of the gains, {1e3 * budget:.0f} ms')
+        values.update(self._timing_values)
+        return self._delay_warning
+
+    def set_command_delay(self, delay_s: float) -> None:
+        """The bridge-measured delay from a command's stamp to its application [s]."""
+        if math.isfinite(delay_s) and delay_s >= 0.0:
+            self._command_delay_s = float(delay_s)
+
+    @property
+    def command_delay_s(self) -> float:
+        """The command delay the prediction uses: configured, else measured, else one period."""
+        if self.params.command_delay_s >= 0.0:
+            return self.params.command_delay_s
+        return self.period_s if self._command_delay_s is None else self._command_delay_s
+
+    @property
+    def last_clamped(self) -> bool:
+        """Whether the last torque command was clamped at the effort limits."""
+        return self._clamped
+
+    @property
+    def measured_q(self) -> Optional[np.ndarray]:
+        """The newest valid measured joint position (None before the first)."""
+        return self._q
 
     @property
     def mode(self) -> Optional[Mode]:

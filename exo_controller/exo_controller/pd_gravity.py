@@ -16,7 +16,7 @@ from typing import Optional
 import numpy as np
 
 from .errors import ControllerInputError
-from .safety import sampled_damping
+from .safety import capped_stiffness, sampled_damping
 
 __all__ = ['PdGravity', 'joint_gains']
 
@@ -37,9 +37,11 @@ class PdGravity:
     """tau = kp (q_d - q) + kd (v_d - v) + g(q) for a robot of the Robot model API."""
 
     def __init__(self, robot, kp, kd, velocity_error: bool = True,
-                 sample_period_s: Optional[float] = None) -> None:
+                 sample_period_s: Optional[float] = None,
+                 max_frequency_rad_s: Optional[float] = None) -> None:
         self.robot = robot
         self.sample_period_s = sample_period_s
+        self.max_frequency_rad_s = max_frequency_rad_s
         self.kp = joint_gains(kp, robot.nq, 'kp')
         self.kd = joint_gains(kd, robot.nq, 'kd')
         self.velocity_error = bool(velocity_error)
@@ -49,6 +51,11 @@ class PdGravity:
         q = np.asarray(q, dtype=float)
         v = np.asarray(v, dtype=float)
         e_dot = v - np.asarray(v_d, dtype=float) if (self.velocity_error and v_d is not None) else v
+        mass = self.robot.mass_matrix(q) if (self.sample_period_s or
+                                             self.max_frequency_rad_s) else None
         damping = (-self.kd * e_dot if self.sample_period_s is None else
-                   sampled_damping(self.robot.mass_matrix(q), self.kd, e_dot, self.sample_period_s))
-        return self.kp * (np.asarray(q_d, dtype=float) - q) + damping + self.robot.gravity_torque(q)
+                   sampled_damping(mass, self.kd, e_dot, self.sample_period_s))
+        e = np.asarray(q_d, dtype=float) - q
+        spring = (self.kp * e if self.max_frequency_rad_s is None else
+                  capped_stiffness(mass, self.kp, self.max_frequency_rad_s) @ e)
+        return spring + damping + self.robot.gravity_torque(q)

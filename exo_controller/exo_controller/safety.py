@@ -15,7 +15,7 @@ import numpy as np
 from .errors import ControllerInputError
 
 __all__ = ['HoldLaw', 'clamp_effort', 'clamp_position', 'clamp_velocity', 'check_vector',
-           'sampled_damping']
+           'sampled_damping', 'capped_stiffness']
 
 
 def check_vector(values, n: int, field: str) -> np.ndarray:
@@ -39,22 +39,29 @@ def _gains(values, n: int, field: str) -> np.ndarray:
 class HoldLaw:
     """Hold `q_hold` with gravity compensation: tau = g(q) + kp (q_hold - q) - kd v.
 
-    With `sample_period_s` the damping term is `sampled_damping` (stable at any rate).
+    With `sample_period_s` the damping term is `sampled_damping` (stable at any rate); with
+    `max_frequency_rad_s` the stiffness is `capped_stiffness` (no mode stiffer than the loop's
+    delay allows).
     """
 
-    def __init__(self, robot, kp, kd, sample_period_s=None) -> None:
+    def __init__(self, robot, kp, kd, sample_period_s=None, max_frequency_rad_s=None) -> None:
         self.robot = robot
         self.kp = _gains(kp, robot.nq, 'hold.kp')
         self.kd = _gains(kd, robot.nq, 'hold.kd')
         self.sample_period_s = sample_period_s
+        self.max_frequency_rad_s = max_frequency_rad_s
 
     def step(self, t: float, q, v, q_hold) -> np.ndarray:
         q = np.asarray(q, dtype=float)
         v = np.asarray(v, dtype=float)
+        mass = self.robot.mass_matrix(q) if (self.sample_period_s or
+                                             self.max_frequency_rad_s) else None
         damping = (-self.kd * v if self.sample_period_s is None else
-                   sampled_damping(self.robot.mass_matrix(q), self.kd, v, self.sample_period_s))
-        return (self.robot.gravity_torque(q) + self.kp * (np.asarray(q_hold, dtype=float) - q)
-                + damping)
+                   sampled_damping(mass, self.kd, v, self.sample_period_s))
+        e = np.asarray(q_hold, dtype=float) - q
+        spring = (self.kp * e if self.max_frequency_rad_s is None else
+                  capped_stiffness(mass, self.kp, self.max_frequency_rad_s) @ e)
+        return self.robot.gravity_torque(q) + spring + damping
 
 
 def clamp_effort(tau, effort_limit) -> tuple:
@@ -97,3 +104,19 @@ def sampled_damping(mass, damping, v, period_s: float) -> np.ndarray:
     m_phi = mass @ phi
     gain = -np.expm1(-np.maximum(mu, 0.0) * period_s) / period_s
     return -(m_phi * gain) @ (m_phi.T @ v)
+
+
+def capped_stiffness(mass, stiffness, max_frequency_rad_s: float) -> np.ndarray:
+    """The joint stiffness matrix diag(k) with no mode faster than `max_frequency_rad_s`.
+
+    A joint spring on a mode of almost no inertia (a light wrist, two aligned shoulder axes)
+    rings at sqrt(k / h), far above what a loop with tens of ms of delay can hold. With the
+    generalised eigenproblem K phi = w^2 M phi (Phi^T M Phi = I), K = M Phi W^2 Phi^T M; this
+    returns M Phi min(W^2, w_max^2) Phi^T M: the same spring on every mode slower than w_max,
+    and on faster ones the spring that makes them ring at w_max.
+    """
+    from scipy.linalg import eigh
+    k = np.asarray(stiffness, dtype=float)
+    w2, phi = eigh(np.diag(k), mass)
+    m_phi = mass @ phi
+    return (m_phi * np.clip(w2, 0.0, max_frequency_rad_s ** 2)) @ m_phi.T

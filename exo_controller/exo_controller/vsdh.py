@@ -74,7 +74,7 @@ import pinocchio as pin
 
 from .errors import ControllerInputError
 from .pd_gravity import joint_gains
-from .safety import check_vector, sampled_damping
+from .safety import capped_stiffness, check_vector, sampled_damping
 
 __all__ = ['LAMBDA_MODES', 'PlaneConstraint', 'Vsdh', 'VsdhTerms']
 
@@ -128,7 +128,7 @@ class Vsdh:
                  plane_zeta: float = 1.0, gravity_compensation: bool = True,
                  sample_period_s: Optional[float] = None,
                  spring_saturation_m: float = 0.0, posture_gain=0.0,
-                 posture=None) -> None:
+                 posture=None, max_frequency_rad_s: Optional[float] = None) -> None:
         n = robot.nq
         self.robot = robot
         self.damping = joint_gains(damping, n, 'damping')
@@ -158,6 +158,7 @@ class Vsdh:
             raise ControllerInputError(f'spring_saturation_m={spring_saturation_m} must be >= 0')
         self.spring_saturation_m = float(spring_saturation_m)
         self.posture_gain = joint_gains(posture_gain, n, 'posture_gain')
+        self.max_frequency_rad_s = max_frequency_rad_s
         self.posture = (0.5 * (np.asarray(robot.lower) + np.asarray(robot.upper)) if posture is None
                         else check_vector(posture, n, 'posture'))
         self.model = robot.model
@@ -218,7 +219,10 @@ class Vsdh:
         mass = None
         if np.any(self.posture_gain > 0.0):
             mass = self._mass(q)
-            tau += self._null_space(mass, jac) @ (self.posture_gain * (self.posture - q))
+            e = self.posture - q
+            spring = (self.posture_gain * e if self.max_frequency_rad_s is None else
+                      capped_stiffness(mass, self.posture_gain, self.max_frequency_rad_s) @ e)
+            tau += self._null_space(mass, jac) @ spring
         if self.sample_period_s is None:
             tau -= self.damping * v
         else:

@@ -67,6 +67,17 @@ DESCRIPTIONS = {
                          '(0 = off: a trajectory is in force until its end, then its last point '
                          'is held)',
     'stream_rate_hz': 'law position: set-point rate to the drives [Hz] (paper 000: 20)',
+    'delay_compensation': 'predict each joint state to the instant the command will act '
+                          '(model + commanded torques + friction below), so the loop delay '
+                          'does not destabilise the law',
+    'delay_budget': 'unpredicted loop delay [s] the gains are sized for: damping acts over at '
+                    'least this long, no joint-space spring mode is faster than 0.5/budget '
+                    'rad/s (0 = gains as configured)',
+    'command_delay': 'delay from a command to its application [s] used by the prediction '
+                     '(< 0: as the bridge measures it, from its diagnostics)',
+    'friction.viscous': "the arm's viscous joint friction per joint [N m s/rad], for the "
+                        'prediction',
+    'friction.coulomb': "the arm's Coulomb joint friction per joint [N m], for the prediction",
 }
 
 
@@ -97,12 +108,18 @@ class JointController(Node):
         self.declare_parameter('diagnostics_rate_hz', 5.0, ParameterDescriptor(
             description='diagnostics publishing rate [Hz] (changes are published at once)',
             read_only=True))
+        self.declare_parameter('realtime_priority', 50, ParameterDescriptor(
+            description='SCHED_FIFO priority of every thread of this process (1..99; 0 = off)',
+            read_only=True))
         self.params = LoopParams.from_mapping(values)
         self.loop = JointControlLoop(self.robot, self.params)
         self.names = tuple(self.robot.joint_names)
         self.cmd_pub = self.create_publisher(JointState, topics.JOINT_COMMAND, qos.COMMAND)
         self.diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.DIAGNOSTICS)
-        self.create_subscription(JointState, topics.JOINT_STATES, self._on_state, qos.STATE)
+        # depth 1: after a stall only the newest state is worth computing on
+        self.create_subscription(JointState, topics.JOINT_STATES, self._on_state, qos.LATEST)
+        self.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self._on_diagnostics,
+                                 qos.DIAGNOSTICS)
         self.create_subscription(JointTrajectory, topics.JOINT_TRAJECTORY, self._on_trajectory,
                                  qos.PLAN)
         if self.loop.law is Law.VSDH:
@@ -125,7 +142,24 @@ class JointController(Node):
         except ExoError as err:
             self._reject('state', err)
             return
-        self.loop.set_state(StateInput(arr.position, arr.velocity, now))
+        stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        # the measurement instant on the loop's monotonic time base (same host clock)
+        stamp_s = (None if stamp_ns == 0 else
+                   min(now, stamp_ns * 1e-9 + now - self.get_clock().now().nanoseconds * 1e-9))
+        self.loop.set_state(StateInput(arr.position, arr.velocity, now, stamp_s=stamp_s))
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        """The bridge's measured command-to-application delay feeds the prediction."""
+        for st in msg.status:
+            if not st.name.endswith(': command'):
+                continue
+            for kv in st.values:
+                if kv.key == 'apply_delay_median_ms':
+                    try:
+                        self.loop.set_command_delay(float(kv.value) * 1e-3)
+                    except ValueError:
+                        pass
+                    return
 
     def _on_trajectory(self, msg: JointTrajectory) -> None:
         now = time.monotonic()
@@ -190,8 +224,20 @@ class JointController(Node):
         self.diag_pub.publish(statuses_to_diagnostic_array(statuses, stamp_ns))
 
 
+def _realtime(node: JointController) -> None:
+    """SCHED_FIFO for every thread of the built node (DDS included), logged; WARN if refused."""
+    from exo_msgs_py import realtime
+    text = realtime.apply(int(node.get_parameter('realtime_priority').value))
+    (node.get_logger().warn if text.startswith('WARNING') else node.get_logger().info)(
+        f'realtime: {text}')
+
+
 def main(args=None) -> None:
-    spin(JointController, 'joint_controller', args, start_errors=(ExoError,), exit_code=2)
+    def build() -> JointController:
+        node = JointController()
+        _realtime(node)
+        return node
+    spin(build, 'joint_controller', args, start_errors=(ExoError,), exit_code=2)
 
 
 if __name__ == '__main__':

@@ -19,6 +19,9 @@ joint_controller:
     command_timeout: 0.5
     law: computed_torque
     rate_hz: 200.0
+    friction:                     # the sim arm's, for the delay compensation
+      viscous: 0.0
+      coulomb: 0.0
 planner:
   ros__parameters:
     robot: industrial6

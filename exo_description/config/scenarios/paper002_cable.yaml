@@ -19,6 +19,9 @@ joint_controller:
     command_timeout: 0.5
     law: computed_torque
     rate_hz: 200.0
+    friction:                     # the sim arm's, for the delay compensation
+      viscous: 0.3
+      coulomb: 0.05
     computed_torque:              # stiffer than the robot default (100/20/300) for tracking,
       kp: [200.0, 200.0, 200.0, 200.0]    # yet a steady 40 ms loop delay swings kp 400 to a
       kd: [28.0, 28.0, 28.0, 28.0]        # 0.11 rad joint error (kp 200: 0.03 rad; offline

@@ -1,0 +1,138 @@
+"""Delay compensation: the measured state predicted to the instant the next command will act.
+
+A torque law computed on a state that is d_s old and applied d_c after it is sent acts on the
+arm as if the loop had a delay d_s + d_c; any feedback term whose rate (gain / inertia) is well
+above 1 / (d_s + d_c) then oscillates (the arm "flails" on a busy machine). Both parts are
+measured: d_s from the joint state's stamp (the instant of the measurement), d_c by the bridge
+(command stamp to application, reported in its diagnostics). `StatePredictor` integrates the
+arm's own model, M(q) qdd + C(q, qd) qd + g(q) = tau (pinocchio ABA), from the measured state
+over [stamp, now + d_c], with the torques this controller commanded over that interval, each
+taken to act d_c after it was sent. The law then acts on the state the arm will have when the
+command lands: a Smith predictor with the rigid-body model as the plant. What it cannot know
+(the spread of the delays) is left to the delay budget of the gains (`delay_budget`). What the
+model lacks (a payload, friction beyond the configured viscous and Coulomb terms) shows as the difference between where the previous
+measurement predicted the arm and where the next one found it: `observe` turns it into a
+per-joint acceleration bias, low-pass filtered, that the prediction adds (a disturbance
+observer); it is bounded by `max_bias_rad_s2`.
+"""
+from __future__ import annotations
+
+import bisect
+import math
+from typing import Optional, Tuple
+
+import numpy as np
+import pinocchio as pin
+
+from .errors import ControllerInputError
+
+__all__ = ['StatePredictor']
+
+
+class StatePredictor:
+    """Forward prediction of (q, v) with the commanded torque history (semi-implicit Euler).
+
+    step_s: integration step [s]; max_horizon_s: longest prediction (a state older than that
+    is predicted only that far: the caller treats such a state as stale); history: commands
+    kept.
+    """
+
+    def __init__(self, robot, step_s: float = 0.0025, max_horizon_s: float = 0.25,
+                 history: int = 256, bias_time_constant_s: float = 0.5,
+                 max_bias_rad_s2: float = 10.0, viscous_friction=0.0,
+                 coulomb_friction=0.0) -> None:
+        for name, val in (('step_s', step_s), ('max_horizon_s', max_horizon_s)):
+            if not (math.isfinite(val) and val > 0.0):
+                raise ControllerInputError(f'prediction {name}={val} must be finite and > 0')
+        self.model = robot.model
+        self.data = robot.model.createData()
+        self.step_s = float(step_s)
+        self.max_horizon_s = float(max_horizon_s)
+        self.lower = np.asarray(robot.lower, dtype=float)
+        self.upper = np.asarray(robot.upper, dtype=float)
+        self._history = int(history)
+        self._sent: list = []          # send times [s], increasing
+        self._tau: list = []
+        self.bias_time_constant_s = float(bias_time_constant_s)
+        self.max_bias_rad_s2 = float(max_bias_rad_s2)
+        self.bias = np.zeros(robot.nq)
+        self.viscous = np.broadcast_to(np.asarray(viscous_friction, dtype=float), (robot.nq,))
+        self.coulomb = np.broadcast_to(np.asarray(coulomb_friction, dtype=float), (robot.nq,))
+        for name, arr in (('viscous_friction', self.viscous), ('coulomb_friction', self.coulomb)):
+            if not np.all(np.isfinite(arr)) or np.any(arr < 0.0):
+                raise ControllerInputError(f'prediction {name}={arr.tolist()} must be >= 0')
+        self._friction = bool(np.any(self.viscous > 0) or np.any(self.coulomb > 0))
+        self._last: Optional[tuple] = None     # the previous measurement (q, v, stamp)
+
+    def reset(self) -> None:
+        """Forget the command history and the bias (e.g. after a state fault)."""
+        self._sent, self._tau = [], []
+        self.bias[:] = 0.0
+        self._last = None
+
+    def observe(self, q, v, stamp_s: float, command_delay_s: float) -> None:
+        """A new measurement: update the acceleration bias from the previous one's prediction."""
+        last, self._last = self._last, (np.array(q, dtype=float), np.array(v, dtype=float),
+                                        float(stamp_s))
+        if last is None or not self._tau:
+            return
+        dt = stamp_s - last[2]
+        if not 0.0 < dt <= self.max_horizon_s:
+            return
+        _, v_pred = self._integrate(last[0], last[1], last[2], dt, command_delay_s)
+        residual = (np.asarray(v, dtype=float) - v_pred) / dt
+        alpha = dt / (dt + self.bias_time_constant_s)
+        self.bias = np.clip(self.bias + alpha * (residual - self.bias),
+                            -self.max_bias_rad_s2, self.max_bias_rad_s2)
+
+    def record(self, sent_s: float, tau: np.ndarray) -> None:
+        """A torque command sent at `sent_s` (loop time base)."""
+        if self._sent and sent_s < self._sent[-1]:
+            self.reset()
+        self._sent.append(float(sent_s))
+        self._tau.append(np.array(tau, dtype=float))
+        if len(self._sent) > self._history:
+            del self._sent[0], self._tau[0]
+
+    def _torque_at(self, t_s: float, command_delay_s: float) -> Optional[np.ndarray]:
+        i = bisect.bisect_right(self._sent, t_s - command_delay_s) - 1
+        return self._tau[max(i, 0)] if self._tau else None
+
+    def predict(self, q, v, stamp_s: float, until_s: float,
+                command_delay_s: float) -> Tuple[np.ndarray, np.ndarray, float]:
+        """(q, v) at `until_s` from the state measured at `stamp_s`, and the horizon used [s].
+
+        Without any command recorded, or for a horizon <= 0, the measured state is returned.
+        """
+        q = np.array(q, dtype=float)
+        v = np.array(v, dtype=float)
+        horizon = min(until_s - stamp_s, self.max_horizon_s)
+        if horizon <= 0.0 or not self._tau:
+            return q, v, 0.0
+        q, v = self._integrate(q, v, stamp_s, horizon, command_delay_s, self.bias)
+        return q, v, horizon
+
+    def _integrate(self, q, v, t: float, horizon: float, command_delay_s: float, bias=None):
+        n_steps = max(1, int(math.ceil(horizon / self.step_s - 1e-9)))
+        h = horizon / n_steps
+        if self._friction:    # viscous (implicit) and sticking Coulomb friction, as the arm has
+            mass = pin.crba(self.model, self.data, q)
+            m_eff = 1.0 / np.diag(np.linalg.inv(np.triu(mass) + np.triu(mass, 1).T))
+            visc = 1.0 / (1.0 + h * self.viscous / m_eff)
+            dv_coulomb = h * self.coulomb / m_eff
+        for _ in range(n_steps):
+            tau = self._torque_at(t + 0.5 * h, command_delay_s)
+            a = pin.aba(self.model, self.data, q, v, tau)
+            if bias is not None:
+                a = a + bias
+            v = v + h * a
+            if self._friction:
+                v = v * visc
+                v = np.where(np.abs(v) <= dv_coulomb, 0.0, v - np.sign(v) * dv_coulomb)
+            q = q + h * v
+            t += h
+            lo, hi = q < self.lower, q > self.upper
+            if lo.any() or hi.any():       # the hard stops, as the arm has them
+                q = np.clip(q, self.lower, self.upper)
+                v = np.where(lo, np.maximum(v, 0.0), np.where(hi, np.minimum(v, 0.0), v))
+        return q, v
