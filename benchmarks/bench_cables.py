@@ -1,14 +1,21 @@
-"""Cable-tension allocation and static-workspace figures (issue 5).
+"""Cable-tension allocation and static-workspace figures (issues 5 and 15).
 
-- warm `min_norm` (OSQP, set up once, update + solve, warm-started) for the 6 cables of cable4
-  against scipy `linprog` (HiGHS) feasibility LPs on the same instances, same run: median, p99,
-  ratio of medians (each solver runs over all instances back to back, one after the other);
-  instances come along a smooth motion (the node's use: consecutive control
-  ticks) and as independent random states;
-- cold set-up time of the allocator (OSQP set-up);
+- `min_norm` (exact 2-D nullspace solver, `polygon_qp`) for the 6 cables of cable4 against
+  scipy `linprog` (HiGHS) feasibility LPs on the same instances, same run, and against the
+  general path (OSQP set up once, update + solve, warm-started); `min_sum` against HiGHS
+  solving the same LP over the tensions. Median, p99, ratio of medians (each solver runs over
+  all instances back to back, one after the other); instances come along a smooth motion (the
+  node's use: consecutive control ticks) and as independent random states (about 15 % of them
+  infeasible: those end in the bounded least-squares fallback). Targets: ratio HiGHS / min_norm
+  >= 20x, p99 < 100 us;
+- cold set-up time of the allocator;
 - feasibility margin LP (vertex enumeration) per state, single and batched, against HiGHS;
-- the `safety` method (Eq. 13 second-order-cone program, Clarabel) per state;
+- the `safety` method (Eq. 13 second-order-cone program, Clarabel workspace kept and updated,
+  plus the reaction map) per state against the same with Clarabel built cold every call;
+  target median <= 500 us;
 - one static-workspace count over the default 4292-point MFUV grid (after IK).
+
+Usage: python benchmarks/bench_cables.py [--soak]   (--soak: 4x the instances)
 """
 from __future__ import annotations
 
@@ -45,6 +52,20 @@ def _instances(robot, count: int, smooth: bool, seed: int = 0):
     return [(q, robot.cable_jacobian(q), tau) for q, tau in zip(qs, taus)]
 
 
+def _verdict(ok: bool) -> str:
+    return 'PASS' if ok else 'FAIL'
+
+
+def _timed_solves(solver, inst):
+    times, verdicts = [], []
+    for _, jac, tau in inst:
+        t0 = time.perf_counter()
+        res = solver.solve(jac, tau)
+        times.append(time.perf_counter() - t0)
+        verdicts.append(res.feasible)
+    return times, verdicts
+
+
 def bench_min_norm_vs_highs(robot, count: int = 2000) -> None:
     from exo_controller.tension import TensionSolver
     n, m = robot.nq, len(robot.cable_names)
@@ -52,27 +73,41 @@ def bench_min_norm_vs_highs(robot, count: int = 2000) -> None:
     bounds = list(zip(lo, hi))
     for label, smooth in (('along a motion', True), ('independent random states', False)):
         inst = _instances(robot, count, smooth)
-        solver = TensionSolver(n, m, lo, hi, 'min_norm')
-        for _, jac, tau in inst[:50]:           # warm-up
-            solver.solve(jac, tau)
-        # each solver runs over all instances back to back (as in a control loop), one after
-        # the other in the same run
-        t_qp, t_lp, verdict_qp = [], [], []
-        for _, jac, tau in inst:
-            t0 = time.perf_counter()
-            res = solver.solve(jac, tau)
-            t_qp.append(time.perf_counter() - t0)
-            verdict_qp.append(res.feasible)
-        agree = 0
+        solvers = {key: TensionSolver(n, m, lo, hi, method, exact_2d=exact)
+                   for key, method, exact in (('min_norm', 'min_norm', True),
+                                              ('osqp', 'min_norm', False),
+                                              ('min_sum', 'min_sum', True))}
+        for solver in solvers.values():         # warm-up
+            _timed_solves(solver, inst[:50])
+        t_qp, verdict_qp = _timed_solves(solvers['min_norm'], inst)
+        t_osqp, _ = _timed_solves(solvers['osqp'], inst)
+        t_sum, _ = _timed_solves(solvers['min_sum'], inst)
+        t_lp, t_lp_sum, agree = [], [], 0
         for (_, jac, tau), v in zip(inst, verdict_qp):
             t0 = time.perf_counter()
             lp = linprog(np.zeros(m), A_eq=jac, b_eq=tau, bounds=bounds, method='highs')
             t_lp.append(time.perf_counter() - t0)
             agree += v == (lp.status == 0)
-        print(f'-- {label}: {count} instances, {sum(1 for _ in inst)} solved, verdicts agree on {agree}')
-        qp = _line('min_norm warm (OSQP update + solve + checks)', t_qp)
-        lp = _line('scipy linprog HiGHS feasibility LP', t_lp)
-        print(f'{"ratio HiGHS / min_norm":<52s} median {lp[0] / qp[0]:9.1f} x     p99 {lp[1] / qp[1]:9.1f} x')
+            t0 = time.perf_counter()
+            linprog(np.ones(m), A_eq=jac, b_eq=tau, bounds=bounds, method='highs')
+            t_lp_sum.append(time.perf_counter() - t0)
+        feasible = [t for t, v in zip(t_qp, verdict_qp) if v]
+        print(f'-- {label}: {count} instances, {sum(verdict_qp)} feasible, '
+              f'verdicts agree with HiGHS on {agree}')
+        qp = _line('min_norm, 2-D polygon (solve + checks)', t_qp)
+        if len(feasible) < len(t_qp):
+            _line('  the same, feasible instances only', feasible)
+        osqp_line = _line('min_norm, OSQP warm (exact_2d=False)', t_osqp)
+        lp = _line('scipy linprog HiGHS feasibility LP (baseline)', t_lp)
+        ratio = lp[0] / qp[0]
+        print(f'{"ratio HiGHS / min_norm":<52s} median {ratio:9.1f} x     p99 {lp[1] / qp[1]:9.1f} x'
+              f'   target >= 20x: {_verdict(ratio >= 20.0)}; p99 < 100 us: '
+              f'{_verdict(qp[1] < 100.0)}')
+        print(f'{"ratio OSQP warm / min_norm":<52s} median {osqp_line[0] / qp[0]:9.1f} x')
+        ms = _line('min_sum, 2-D polygon vertices', t_sum)
+        lps = _line('scipy linprog HiGHS min 1^T T (baseline)', t_lp_sum)
+        print(f'{"ratio HiGHS / min_sum":<52s} median {lps[0] / ms[0]:9.1f} x     '
+              f'target >= 20x: {_verdict(lps[0] / ms[0] >= 20.0)}')
 
 
 def bench_cold_setup(robot, repeats: int = 50) -> None:
@@ -123,18 +158,28 @@ def bench_feasibility(robot, count: int = 400) -> None:
     print(f'{"ratio HiGHS / vertex (single, batched)":<52s} median {b[0] / a[0]:9.1f} x  {b[0] / c[0]:9.1f} x')
 
 
-def bench_safety(robot, count: int = 40) -> None:
+def bench_safety(robot, count: int = 100) -> None:
     from exo_controller.tension import TensionAllocator
     alloc = TensionAllocator(robot, 'safety')
     q0 = robot.inverse_kinematics(np.array([-0.4731, -0.1698, 0.2536]))
     q1 = robot.inverse_kinematics(np.array([-0.4321, -0.2044, 0.3156]))
-    t = []
-    for s in np.linspace(0.0, 1.0, count):
-        q = q0 + s * (q1 - q0)
+    zero = np.zeros(robot.nq)
+    states = [(q, robot.gravity_torque(q)) for q in
+              (q0 + s * (q1 - q0) for s in np.linspace(0.0, 1.0, count))]
+    alloc.allocate(*states[0], zero, zero)
+    kept, cold = [], []
+    for q, tau in states:                 # kept workspace, then cold, alternating per state
         t0 = time.perf_counter()
-        alloc.allocate(q, robot.gravity_torque(q), np.zeros(4), np.zeros(4))
-        t.append(time.perf_counter() - t0)
-    _line('safety (Eq. 13 SOCP by Clarabel + reaction map)', t)
+        alloc.allocate(q, tau, zero, zero)
+        kept.append(time.perf_counter() - t0)
+        alloc.solver._socp.clear()
+        t0 = time.perf_counter()
+        alloc.allocate(q, tau, zero, zero)
+        cold.append(time.perf_counter() - t0)
+    a = _line('safety (Eq. 13 SOCP, Clarabel updated + reaction map)', kept)
+    b = _line('the same, Clarabel built cold every call (baseline)', cold)
+    print(f'{"ratio cold / kept workspace":<52s} median {b[0] / a[0]:9.2f} x     '
+          f'target median <= 500 us: {_verdict(a[0] <= 500.0)}')
 
 
 def bench_static_workspace(robot) -> None:
@@ -154,13 +199,18 @@ def bench_static_workspace(robot) -> None:
 
 
 def main() -> None:
+    import argparse
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--soak', action='store_true', help='4x the instances')
+    args, _ = parser.parse_known_args()     # run_all.py passes the same extras to every bench
+    k = 4 if args.soak else 1
     from exo_description.model import load_robot
     robot = load_robot('cable4')
     print('== bench_cables: cable4, 6 cables, 4 joints')
-    bench_min_norm_vs_highs(robot)
+    bench_min_norm_vs_highs(robot, 2000 * k)
     bench_cold_setup(robot)
-    bench_feasibility(robot)
-    bench_safety(robot)
+    bench_feasibility(robot, 400 * k)
+    bench_safety(robot, 100 * k)
     bench_static_workspace(robot)
 
 

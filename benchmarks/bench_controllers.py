@@ -1,14 +1,20 @@
-"""One step of each joint-control law, pinocchio-backed vs numpy-only dynamics, same run.
+"""One step of each joint-control law, pinocchio-backed vs a straightforward numpy model, same run.
 
 For `rehab4` and `industrial6`: the suite's law objects (exo_controller: Vsdh with the
 constraint-force lambda, PdGravity, ComputedTorque, PositionStream, and the whole
-JointControlLoop cycle) against the same law written with a naive numpy-only model: the
-URDF parsed with xml.etree, a textbook recursive Newton-Euler in world coordinates, the mass
-matrix by n RNEA calls, the end-point Jacobian and its drift by finite differences of the
-forward kinematics. Prints median and p99 per call [us] and the ratio naive / suite, and
+JointControlLoop cycle) against the same law written with a numpy-only model a user would
+write from a textbook: the URDF parsed with xml.etree, one forward pass per call giving every
+joint axis and origin, the analytic geometric Jacobian (z_i x (p - o_i)) and its drift
+Jdot v, the mass matrix from the link Jacobians (sum m Jv^T Jv + Jw^T I Jw), gravity from the
+same Jacobians and the velocity terms by recursive Newton-Euler (no finite differences).
+Prints median and p99 per call [us], the ratio numpy / suite, the target and PASS/FAIL, and
 checks that both give the same torque (max difference).
 
-Usage: python benchmarks/bench_controllers.py [--calls 2000]
+Target: every model-based law (vsdh, pd_gravity, computed_torque, the loop cycle) at least
+as fast as the numpy model (ratio >= 1) and at most 200 us median (a fifth of a 1 kHz period);
+position streaming (no model) at most 200 us median.
+
+Usage: python benchmarks/bench_controllers.py [--calls 300] [--soak]   (--soak: 3000 calls)
 """
 from __future__ import annotations
 
@@ -25,6 +31,14 @@ from exo_controller import (ComputedTorque, JointControlLoop, LoopParams, PdGrav
 
 
 # --- naive numpy model ---------------------------------------------------------------------
+
+def _cross(a, b):
+    """a x b over the last axis (np.cross's argument handling costs more than the product)."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    a1, a2, a3 = a[..., 0], a[..., 1], a[..., 2]
+    b1, b2, b3 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a2 * b3 - a3 * b2, a3 * b1 - a1 * b3, a1 * b2 - a2 * b1], axis=-1)
+
 
 def _rpy(r, p, y):
     cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
@@ -80,6 +94,7 @@ class NumpyArm:
             m, com, inertia = links[j.find('child').get('link')]
             self.bodies.append((xyz, _rpy(*rpy), axis, m, com, inertia))
         self.nq = sum(b[2] is not None for b in self.bodies)
+        self._kin_key, self._kin = None, None
         self.gravity = np.asarray(gravity, dtype=float)
 
     def _forward(self, q):
@@ -96,17 +111,64 @@ class NumpyArm:
                 out.append((r, p, None, None))
         return out
 
-    def end_point(self, q):
-        return self._forward(q)[-1][1]
+    def _kinematics(self, q):
+        """Joint axes z (n, 3) and origins o (n, 3), per body its joint count, COM and rotation;
+        one forward pass per configuration (kept until q changes, as a controller tick would)."""
+        key = np.asarray(q, dtype=float).tobytes()
+        if self._kin_key != key:
+            self._kin_key, self._kin = key, self._kinematics_at(q)
+        return self._kin
 
-    def jacobian(self, q, eps=1e-7):
-        q = np.asarray(q, dtype=float)
-        cols = []
-        for i in range(self.nq):
-            dq = np.zeros(self.nq)
-            dq[i] = eps
-            cols.append((self.end_point(q + dq) - self.end_point(q - dq)) / (2 * eps))
-        return np.array(cols).T
+    def _kinematics_at(self, q):
+        frames = self._forward(q)
+        axes, origins, bodies = [], [], []
+        for (r, p, z, k), (_, _, _, m, com, inertia) in zip(frames, self.bodies):
+            if z is not None:
+                axes.append(z)
+                origins.append(p)
+            bodies.append((len(axes), p + r @ com, r, m, inertia))
+        return np.array(axes), np.array(origins), bodies, frames[-1][1]
+
+    def end_point(self, q):
+        return self._kinematics(q)[3]
+
+    def jacobian(self, q):
+        """Analytic geometric Jacobian of the end point: column i = z_i x (p - o_i)."""
+        z, o, _, p = self._kinematics(q)
+        return _cross(z, p - o).T
+
+    def jacobian_drift(self, q, v):
+        """Jdot v of the end point: sum_i v_i [(w_(i-1) x z_i) x (p - o_i) + z_i x (pdot - odot_i)]."""
+        z, o, _, p = self._kinematics(q)
+        w = np.cumsum(z * v[:, None], axis=0)                 # angular velocity after joint i
+        w_before = np.vstack([np.zeros(3), w[:-1]])
+        jac = _cross(z, p - o)
+        p_dot = jac.T @ v
+        o_dot = np.array([_cross(z[:i], o[i] - o[:i]).T @ v[:i] for i in range(len(z))])
+        cols = _cross(_cross(w_before, z), p - o) + _cross(z, p_dot - o_dot)
+        return cols.T @ v
+
+    def _link_jacobians(self, q):
+        z, o, bodies, _ = self._kinematics(q)
+        out = []
+        for count, c, r, m, inertia in bodies:
+            jv = np.zeros((3, self.nq))
+            jw = np.zeros((3, self.nq))
+            jv[:, :count] = _cross(z[:count], c - o[:count]).T
+            jw[:, :count] = z[:count].T
+            out.append((m, jv, jw, r @ inertia @ r.T))
+        return out
+
+    def mass_matrix(self, q):
+        """M = sum over links of m Jv^T Jv + Jw^T I_world Jw."""
+        mass = np.zeros((self.nq, self.nq))
+        for m, jv, jw, i_w in self._link_jacobians(q):
+            mass += m * jv.T @ jv + jw.T @ i_w @ jw
+        return mass
+
+    def gravity_torque(self, q):
+        """g(q) = -sum over links of m Jv^T gravity."""
+        return -sum(m * jv.T @ self.gravity for m, jv, _, _ in self._link_jacobians(q))
 
     def rnea(self, q, v, a, gravity=True):
         frames = self._forward(q)
@@ -117,48 +179,40 @@ class NumpyArm:
         forces = []
         for (r, p, z, k), (_, _, _, m, com, inertia) in zip(frames, self.bodies):
             d = p - p_prev
-            acc = acc + np.cross(dw, d) + np.cross(w, np.cross(w, d))
+            acc = acc + _cross(dw, d) + _cross(w, _cross(w, d))
             if z is not None:
-                dw = dw + z * a[k] + np.cross(w, z * v[k])
+                dw = dw + z * a[k] + _cross(w, z * v[k])
                 w = w + z * v[k]
             c = r @ com
-            a_c = acc + np.cross(dw, c) + np.cross(w, np.cross(w, c))
+            a_c = acc + _cross(dw, c) + _cross(w, _cross(w, c))
             i_w = r @ inertia @ r.T
-            forces.append((p, c, m * a_c, i_w @ dw + np.cross(w, i_w @ w), z, k))
+            forces.append((p, c, m * a_c, i_w @ dw + _cross(w, i_w @ w), z, k))
             p_prev = p
         tau = np.zeros(self.nq)
         f_next, n_next, p_next = np.zeros(3), np.zeros(3), None
         for p, c, f, n, z, k in reversed(forces):
-            lever = np.cross(p_next - p, f_next) if p_next is not None else 0.0
-            n_tot = n + np.cross(c, f) + n_next + lever
+            lever = _cross(p_next - p, f_next) if p_next is not None else 0.0
+            n_tot = n + _cross(c, f) + n_next + lever
             f_tot = f + f_next
             if z is not None:
                 tau[k] = z @ n_tot
             f_next, n_next, p_next = f_tot, n_tot, p
         return tau
 
-    def gravity_torque(self, q):
-        return self.rnea(q, np.zeros(self.nq), np.zeros(self.nq))
-
-    def mass_matrix(self, q):
-        z = np.zeros(self.nq)
-        return np.array([self.rnea(q, z, e, gravity=False) for e in np.eye(self.nq)]).T
-
     def nonlinear_effects(self, q, v):
         return self.rnea(q, v, np.zeros(self.nq))
 
 
-def naive_vsdh(arm, q, v, x_d, normal, c, k, omega=30.0, zeta=1.0, eps=1e-6):
+def naive_vsdh(arm, q, v, x_d, normal, c, k, omega=30.0, zeta=1.0):
     jac = arm.jacobian(q)
     x = arm.end_point(q)
     tau0 = -c * v - jac.T @ (k * (x - x_d)) + arm.gravity_torque(q)
     j_phi = normal @ jac
-    drift = normal @ ((arm.jacobian(q + eps * v) - arm.jacobian(q - eps * v)) / (2 * eps) @ v)
-    mass = arm.mass_matrix(q)
+    drift = normal @ arm.jacobian_drift(q, v)
     h = arm.nonlinear_effects(q, v)
-    minv = np.linalg.inv(mass)
-    lam = ((j_phi @ minv @ (tau0 - h) + drift + 2 * zeta * omega * (j_phi @ v)
-            + omega ** 2 * (normal @ x)) / (j_phi @ minv @ j_phi))
+    minv_j = np.linalg.solve(arm.mass_matrix(q), j_phi)
+    lam = ((minv_j @ (tau0 - h) + drift + 2 * zeta * omega * (j_phi @ v)
+            + omega ** 2 * (normal @ x)) / (j_phi @ minv_j))
     return tau0 - lam * j_phi
 
 
@@ -198,7 +252,7 @@ def bench_robot(name: str, calls: int) -> list:
     q_d, v_d, a_d = q + 0.05, v * 0.5, rng.uniform(-1, 1, n)
     x0 = robot.end_point(q)
     x_d = robot.end_point(robot.lower + (robot.upper - robot.lower) * 0.45)
-    normal = np.cross(x0, x_d)
+    normal = _cross(x0, x_d)
     c, k = np.full(n, 4.0), np.full(3, 400.0)
     kp, kd = np.full(n, 100.0), np.full(n, 20.0)
 
@@ -248,16 +302,34 @@ def bench_robot(name: str, calls: int) -> list:
     return rows
 
 
+TARGET_US = 200.0       # median per call: a fifth of a 1 kHz period
+
+
+def verdict(label: str, med_us: float, ratio: float) -> tuple:
+    """(target text, PASS/FAIL) of one row; see the module docstring."""
+    if label == 'position':
+        return f'<= {TARGET_US:.0f} us', 'PASS' if med_us <= TARGET_US else 'FAIL'
+    ok = med_us <= TARGET_US and ratio >= 1.0
+    return f'<= {TARGET_US:.0f} us, >= 1x', 'PASS' if ok else 'FAIL'
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--calls', type=int, default=2000)
+    parser.add_argument('--calls', type=int, default=None, help='calls per path (default 300)')
+    parser.add_argument('--soak', action='store_true', help='3000 calls per path')
     args, _ = parser.parse_known_args()     # run_all.py passes the same extras to every bench
+    calls = args.calls or (3000 if args.soak else 300)
+    print(f'bench_controllers: {calls} calls per path, median / p99 per call [us]')
     print(f'{"robot":12s} {"law":26s} {"suite med/p99 [us]":>20s} {"numpy med/p99 [us]":>20s} '
-          f'{"ratio":>7s} {"max |dtau|":>11s}')
+          f'{"ratio":>7s} {"max |dtau|":>11s}  {"target":>18s}')
+    failed = 0
     for name in ('rehab4', 'industrial6'):
-        for robot, label, med, p99, nmed, np99, ratio, diff in bench_robot(name, args.calls):
+        for robot, label, med, p99, nmed, np99, ratio, diff in bench_robot(name, calls):
+            target, result = verdict(label, med, ratio)
+            failed += result == 'FAIL'
             print(f'{robot:12s} {label:26s} {med:9.1f} / {p99:8.1f} {nmed:9.1f} / {np99:8.1f} '
-                  f'{ratio:7.2f} {diff:11.2e}')
+                  f'{ratio:7.2f} {diff:11.2e}  {target:>18s} {result}')
+    print(f'bench_controllers: {failed} row(s) FAIL their target')
 
 
 if __name__ == '__main__':

@@ -81,7 +81,7 @@ def _time(fn, qs) -> np.ndarray:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--calls', type=int, default=3000)
-    args = parser.parse_args()
+    args, _ = parser.parse_known_args()     # run_all.py passes the same extras to every bench
     robot = load_robot('industrial6')
     rng = np.random.default_rng(0)
     qs = rng.uniform(robot.lower, robot.upper, size=(args.calls, 6))

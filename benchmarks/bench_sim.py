@@ -6,7 +6,10 @@ read. The cycles run on absolute deadlines (k * period, no skipping), so a stall
 steps and a lower achieved rate. Baseline measured in the same run: the same loop with an empty
 body (what the timer and this VM give at 1 kHz without physics).
 
-Usage: python benchmarks/bench_sim.py [--seconds 10] [--rate-hz 1000] [--robot rehab4 ...]
+Target: the cycle cost median at most 40 % of the period for every robot (PASS/FAIL).
+
+Usage: python benchmarks/bench_sim.py [--seconds 5] [--rate-hz 1000] [--robot rehab4 ...] [--soak]
+(--soak: 60 s per run)
 """
 from __future__ import annotations
 
@@ -83,10 +86,12 @@ def sim_body(robot_name: str):
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--seconds', type=float, default=10.0)
+    parser.add_argument('--seconds', type=float, default=None, help='per run (default 5)')
     parser.add_argument('--rate-hz', type=float, default=1000.0)
     parser.add_argument('--robot', nargs='+', default=['rehab4', 'cable4'])
-    args = parser.parse_args()
+    parser.add_argument('--soak', action='store_true', help='60 s per run')
+    args, _ = parser.parse_known_args()     # run_all.py passes the same extras to every bench
+    args.seconds = args.seconds or (60.0 if args.soak else 5.0)
     base = run_loop(lambda now: None, args.rate_hz, args.seconds)
     print(f'bench_sim: {args.rate_hz:g} Hz for {args.seconds:g} s per run '
           f'(physics {SimConfig().physics_hz:g} Hz)')
@@ -107,6 +112,9 @@ def main() -> None:
               f'({res["cost_median_us"] * args.rate_hz / 1e4:.1f} % '
               f'of the period), lateness p99 {res["lateness_p99_ms"]:.2f} ms '
               f'max {res["lateness_max_ms"]:.1f} ms')
+        share = res['cost_median_us'] * args.rate_hz / 1e4
+        print(f'  sim {name}: target cycle cost median <= 40 % of the period: '
+              f'{"PASS" if share <= 40.0 else "FAIL"} ({share:.1f} %)')
 
 
 if __name__ == '__main__':

@@ -35,6 +35,27 @@ def _plan_at(run: RunData, stamps_s: np.ndarray):
     return pos, t, inside, tr
 
 
+def loop_health(run: RunData, robot_name: str) -> dict:
+    """The loop-health figures of `bands.HEALTH`: the largest |velocity| / URDF limit over the
+    run, and the longest run of consecutive joint_command messages with an effort at the URDF
+    effort limit (the controller clamped it)."""
+    robot = load_robot(robot_name)
+    js = run.joint('joint_states')
+    vel_lim = np.asarray(robot.velocity_limit, dtype=float)
+    out = {'max_velocity_ratio': (float(np.max(np.abs(js.velocity) / vel_lim))
+                                  if js.velocity is not None else float('nan'))}
+    longest = 0
+    cmd = run.streams.get('joint_command')
+    if cmd is not None and cmd.effort is not None:
+        at_limit = np.any(np.abs(cmd.effort) >= 0.999 * np.asarray(robot.effort_limit), axis=1)
+        run_len = 0
+        for hit in at_limit:
+            run_len = run_len + 1 if hit else 0
+            longest = max(longest, run_len)
+    out['saturated_run_cycles'] = longest
+    return out
+
+
 def pevi(times_s: np.ndarray, energy_j: np.ndarray) -> float:
     """Paper 000, Eq. 4: |integral of (U - max U) dt| [J s] (trapezoidal)."""
     if times_s.size < 2:

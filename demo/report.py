@@ -129,12 +129,23 @@ def plot_can(results: dict, out: Path) -> list:
     return [_save(fig, out / 'can_tracking.png')]
 
 
-def markdown(table: list, images: list, notes: list) -> str:
-    """The report: the results table against the papers, then the plots."""
+def markdown(table: list, images: list, notes: list, verdicts: list = ()) -> str:
+    """The report: the verdict of every band, the results table against the papers, the plots.
+
+    `verdicts` are (scenario, figure, value, band, passed) rows (demo/bands.py).
+    """
     lines = ['# exo suite demo report', '',
              'Every figure comes from the bags under `bags/` (recorded by `bag_record` from the '
-             'node processes), with the robot model for kinematics.', '',
-             '| scenario | figure | this run | paper |', '|---|---|---|---|']
+             'node processes), with the robot model for kinematics.', '']
+    if verdicts:
+        failed = [v for v in verdicts if not v[4]]
+        lines += ['## Bands: ' + (f'{len(failed)} FAIL' if failed else 'every figure PASS'), '',
+                  '| scenario | figure | this run | band | verdict |', '|---|---|---|---|---|']
+        lines += [f'| {v[0]} | {v[1]} | {v[2]} | {v[3]} | {"PASS" if v[4] else "**FAIL**"} |'
+                  for v in verdicts]
+        lines += ['']
+    lines += ['## Results against the papers', '',
+              '| scenario | figure | this run | paper |', '|---|---|---|---|']
     lines += [f'| {r[0]} | {r[1]} | {r[2]} | {r[3]} |' for r in table]
     lines += ['', *notes, '']
     for img in images:

@@ -21,6 +21,7 @@ sys.path.insert(0, str(HERE))
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 
 import analysis  # noqa: E402
+import bands  # noqa: E402
 import report  # noqa: E402
 import scenarios  # noqa: E402
 from bagdata import load_run  # noqa: E402
@@ -28,16 +29,33 @@ from bagdata import load_run  # noqa: E402
 PAPER_PEVI = {'xy': (44.63, 0.02), 'xz': (83.22, 0.06)}   # paper 000, Table 2 [J s]
 
 
+ROBOTS = {'paper000': 'industrial6', 'can': 'industrial6', 'paper001': 'rehab4',
+          'paper002': 'cable4'}
+
+
 def analyse(result: scenarios.RunResult) -> analysis.Figures:
+    """The scenario's figures from its bag, with the loop-health figures of every run."""
     sc = result.scenario
     run = load_run(result.bag)
+    robot = ROBOTS[sc.group]
     if sc.group in ('paper000', 'can'):
-        return analysis.tracking(run, 'industrial6')
-    if sc.group == 'paper001':
-        return analysis.reach(run, 'rehab4', scenarios.X_D_001)
-    if sc.group == 'paper002':
-        return analysis.cables(run, 'cable4')
-    raise ValueError(sc.group)
+        figs = analysis.tracking(run, robot)
+    elif sc.group == 'paper001':
+        figs = analysis.reach(run, robot, scenarios.X_D_001)
+    else:
+        figs = analysis.cables(run, robot)
+    figs.values.update(analysis.loop_health(run, robot))
+    return figs
+
+
+def verdicts(figs: dict) -> list:
+    """(scenario, figure, value, band, passed) for every band of every analysed scenario."""
+    rows = []
+    for name, f in figs.items():
+        for band, value, ok in bands.judge(name, f.values):
+            shown = f'{value:.4g}' if isinstance(value, float) else str(value)
+            rows.append((name, band.figure, shown, f'{band.text()} ({band.source})', ok))
+    return rows
 
 
 def table_rows(figs: dict) -> list:
@@ -153,16 +171,22 @@ def main(argv=None) -> int:
     images = (report.plot_paper000(figs, out) + report.plot_paper001(figs, scenarios.X_D_001, out)
               + report.plot_paper002(figs, out) + report.plot_can(figs, out))
     rows = table_rows(figs)
+    judged = verdicts(figs)
+    out_of_band = [v for v in judged if not v[4]]
     notes = [f'Failed scenarios: {", ".join(failed)}.' if failed else 'All scenarios ran.',
              'Masses and the circle period are the suite\'s choices (see the URDFs), so absolute '
              'PEVI values differ from paper 000; the reduction is the comparable figure.']
-    (out / 'report.md').write_text(report.markdown(rows, images, notes))
+    (out / 'report.md').write_text(report.markdown(rows, images, notes, judged))
     print()
     print_table(rows)
+    print(f'\nbands: {len(judged) - len(out_of_band)} of {len(judged)} figures PASS')
+    for v in out_of_band:
+        print(f'  FAIL {v[0]}: {v[1]} = {v[2]} (band: {v[3]})')
     print(f'\n{len(figs)} of {len(todo)} scenarios ran in {time.monotonic() - t0:.0f} s; '
           f'report: {out / "report.md"}; bags: {out / "bags"}')
-    if failed:
-        print(f'FAILED: {", ".join(failed)}')
+    if failed or out_of_band:
+        names = sorted(set(failed) | {v[0] for v in out_of_band})
+        print(f'FAILED: {", ".join(names)}')
         return 1
     return 0
 

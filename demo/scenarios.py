@@ -9,7 +9,10 @@ plan to finish on the bridge's own clock, stops the recorder, and hands the bag 
 from __future__ import annotations
 
 import math
+import signal
+import subprocess
 import sys
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -81,8 +84,57 @@ def flatten_params(params: dict, prefix: str = '') -> dict:
     return out
 
 
-def run(scenario: Scenario, out_dir: Path, progress: Callable[[str], None] = print) -> RunResult:
-    """Start the scenario's processes, record the run, and return where the bag is."""
+STRESS = ('cpu_hogs', 'stop_controller')
+
+
+class Stress:
+    """A busy machine while a scenario moves: `cpu_hogs` runs two busy-looping processes at
+    normal priority; `stop_controller` stops the joint_controller process for 100 ms every
+    0.5 s (SIGSTOP / SIGCONT), as a VM stall or a debugger would."""
+
+    def __init__(self, kind: str, ros) -> None:
+        if kind not in STRESS:
+            raise ValueError(f'stress {kind!r} is not one of {STRESS}')
+        self.kind, self.ros = kind, ros
+        self.hogs: list = []
+        self.stops = 0
+        self._done = threading.Event()
+        self._thread: Optional[threading.Thread] = None
+
+    def start(self) -> None:
+        if self.kind == 'cpu_hogs':
+            self.hogs = [subprocess.Popen([sys.executable, '-c', 'while True: pass'])
+                         for _ in range(2)]
+        else:
+            proc = next(p for p in self.ros.processes if p.name == 'joint_controller')
+            self._thread = threading.Thread(target=self._stop_loop, args=(proc.proc,),
+                                            daemon=True)
+            self._thread.start()
+
+    def _stop_loop(self, proc) -> None:
+        while not self._done.wait(0.4):
+            if proc.poll() is not None:
+                return
+            proc.send_signal(signal.SIGSTOP)
+            self._done.wait(0.1)
+            proc.send_signal(signal.SIGCONT)
+            self.stops += 1
+
+    def stop(self) -> None:
+        self._done.set()
+        if self._thread is not None:
+            self._thread.join(5.0)
+        for h in self.hogs:
+            h.kill()
+            h.wait(5.0)
+
+
+def run(scenario: Scenario, out_dir: Path, progress: Callable[[str], None] = print,
+        stress: Optional[str] = None) -> RunResult:
+    """Start the scenario's processes, record the run, and return where the bag is.
+
+    `stress` (one of STRESS) loads the machine from the enable to the end of the recording.
+    """
     from sensor_msgs.msg import JointState
     from std_srvs.srv import Trigger
     from trajectory_msgs.msg import JointTrajectory
@@ -98,6 +150,7 @@ def run(scenario: Scenario, out_dir: Path, progress: Callable[[str], None] = pri
         shutil.rmtree(bag)
     bag.parent.mkdir(parents=True, exist_ok=True)
     ros = RosHarness(log_dir)
+    load = Stress(stress, ros) if stress else None
     try:
         for node in scenario.nodes:
             ros.start(NODE_PACKAGES[node], node, params=flatten_params(scenario.params(node)),
@@ -115,6 +168,8 @@ def run(scenario: Scenario, out_dir: Path, progress: Callable[[str], None] = pri
             else topics.JOINT_COMMAND
         commands = ros.subscribe(JointState, command_topic, qos.COMMAND)
         ros.wait_for(lambda: len(commands) >= 20, 60.0, f'a steady {command_topic} stream')
+        if load is not None:
+            load.start()
         ok = ros.call_service(Trigger, 'hardware_bridge/enable', timeout_s=30.0)
         if not ok.success:
             raise RuntimeError(f'{scenario.name}: enable failed: {ok.message}')
@@ -144,6 +199,8 @@ def run(scenario: Scenario, out_dir: Path, progress: Callable[[str], None] = pri
         sys.stderr.write(ros.logs()[-6000:])
         raise
     finally:
+        if load is not None:
+            load.stop()
         ros.close()
     return RunResult(scenario, bag, log_dir, time.monotonic() - t0)
 

@@ -20,7 +20,7 @@ setup(
     name=package_name,
     version='0.1.0',
     packages=find_packages(exclude=['test', 'tests']),
-    package_data={package_name: ['py.typed', 'fastdds_udp_user_data.xml']},
+    package_data={package_name: ['py.typed', 'fastdds_udp_user_data.xml', 'fastdds_udp_interfaces.xml']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),

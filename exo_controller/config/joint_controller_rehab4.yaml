@@ -10,9 +10,11 @@
 # of the plane O-B-B' throughout (1e-10 m continuous, 1e-7 m at 1 kHz), peak torques <= 0.72
 # of the effort limits:
 #   damping C [N m s/rad], Cartesian stiffness K [N/m] (3 values; 4 values = joint side, the
-#   paper's reading), the spring acting on dx clipped to 0.05 m (at most 40 N of spring force
-#   for a far target), lambda as Arimoto's constraint force (phi decays as a critically damped
-#   second-order system with omega = 0.3 * rate_hz when plane_omega is 0), and a null-space
+#   paper's reading), the spring acting on dx clipped to 0.03 m (at most 24 N of spring force
+#   for a far target: with 0.05 m the reach passed the joint velocity limits, 1.2x at the
+#   elbow), lambda as Arimoto's constraint force (phi decays as a critically damped
+#   second-order system with omega = plane_omega = 45 rad/s, within the loop's delay budget;
+#   0.3 * rate_hz when plane_omega is 0), and a null-space
 #   joint spring (10 N m/rad) toward the middle of the joint ranges that steers the self-motion
 #   (the elbow swinging about O-B, which Eq. 19 leaves free: without it Sec. 4.1 ends with
 #   q3 = -71 deg, outside [-45, 75]; with it at (-70, 100, -7, 45) deg, near the paper's
@@ -26,6 +28,16 @@
     htf_steps: 10                  # paper 001: alpha = 5 (N = 10)
     htf_step_threshold: 0.5        # [N m] per-cycle change that counts as a step
     stream_rate_hz: 20.0           # law position: paper 000 streamed at 20 Hz
+    # Delay compensation (exo_controller/prediction.py): each joint state is predicted to the
+    # instant the command will act, with the model, the commanded torques and the arm's joint
+    # friction below (identify it on your device; these are the sim's values). The gains are
+    # sized for delay_budget of unpredicted delay (tests/exo_controller/test_loop_margin.py).
+    delay_compensation: true
+    delay_budget: 0.04             # [s]
+    command_delay: -1.0            # [s] < 0: as the bridge measures it
+    friction:
+      viscous: 0.5                 # [N m s/rad] per joint (scalar = every joint)
+      coulomb: 0.1                 # [N m]
     vsdh:
       damping: [5.0, 5.0, 2.5, 1.5]
       stiffness: [800.0, 800.0, 800.0]

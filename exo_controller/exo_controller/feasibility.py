@@ -24,6 +24,7 @@ from functools import lru_cache
 from typing import Tuple
 
 import numpy as np
+from scipy.linalg import lapack
 from scipy.optimize import linprog
 
 from .errors import ControllerInputError
@@ -61,10 +62,12 @@ def nullspace_split(jacobian: np.ndarray, tau: np.ndarray):
     residual_nm = max |A t_bar - tau| (> 0 only when A is rank deficient and tau is outside its
     range).
     """
-    u, sv, vt = np.linalg.svd(jacobian)
+    u, sv, vt, info = lapack.dgesdd(jacobian, full_matrices=1)   # LAPACK directly: half the
+    if info != 0:                                                 # time of np.linalg.svd
+        u, sv, vt = np.linalg.svd(jacobian)
     rank = int(np.count_nonzero(sv > _RANK_RTOL * max(sv[0], 1e-300))) if sv.size else 0
     t_bar = vt[:rank].T @ ((u[:, :rank].T @ tau) / sv[:rank])
-    residual = float(np.max(np.abs(jacobian @ t_bar - tau))) if tau.size else 0.0
+    residual = float(abs(jacobian @ t_bar - tau).max()) if tau.size else 0.0
     return t_bar, vt[rank:].T, residual
 
 

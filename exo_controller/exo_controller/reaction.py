@@ -131,6 +131,38 @@ class ReactionModel:
                           for k in range(self.model.njoints)]
         # velocity index of each (1-dof) joint; its axis comes from the world joint Jacobian
         self._v_index = [int(self.model.joints[j].idx_v) for j in range(1, self.model.njoints)]
+        self._flatten_paths()
+
+    def _flatten_paths(self) -> None:
+        """The force model of `_unit_forces` as index arrays, for the vectorised reaction map."""
+        joints, local, cur, prev, nxt, cable = [], [], [], [], [], []
+        for i, path in enumerate(self._paths):
+            first = len(joints)
+            for j, p in path:
+                joints.append(j)
+                local.append(p)
+            for k in range(1, len(path)):
+                if path[k][0] == 0:
+                    continue
+                cur.append(first + k)
+                prev.append(first + k - 1)
+                nxt.append(first + k + 1 if k + 1 < len(path) else first + k)
+                cable.append(i)
+        self._pt_joint = np.array(joints, dtype=np.intp)
+        self._pt_local = np.array(local, dtype=float).reshape(-1, 3)
+        self._pt_groups = [(int(j), np.flatnonzero(self._pt_joint == j))
+                           for j in np.unique(self._pt_joint)]
+        self._f_cur = np.array(cur, dtype=np.intp)
+        self._f_prev = np.array(prev, dtype=np.intp)
+        self._f_next = np.array(nxt, dtype=np.intp)
+        self._f_has_next = (self._f_next != self._f_cur).astype(float)[:, None]
+        # (m, E) sum of the entries of one cable, restricted to the subtree of each joint
+        onehot = np.zeros((self.n_cables, len(cur)))
+        onehot[cable, np.arange(len(cur))] = 1.0
+        self._f_sum = {}
+        for jid in (self.shoulder_id, self.elbow_id):
+            carried = np.array([jid in self._supports[self._pt_joint[c]] for c in cur], float)
+            self._f_sum[jid] = onehot * carried
 
     # -- construction helpers --------------------------------------------------------------
     def _joint_id(self, name, default: int, field: str) -> int:
@@ -210,20 +242,24 @@ class ReactionModel:
         q = check_vector(q, self.model.nq, 'q')
         qd = check_vector(qd, self.model.nq, 'qd')
         qdd = check_vector(qdd, self.model.nq, 'qdd')
-        self._update(q)
-        dyn = self._transmitted(q, qd, qdd)
-        unit = self._unit_forces()
+        pin.forwardKinematics(self.model, self.data, q)
+        pin.rnea(self.model, self.data, q, qd, qdd)
+        points = np.empty_like(self._pt_local)
+        for j, idx in self._pt_groups:
+            placement = self.data.oMi[j]
+            points[idx] = self._pt_local[idx] @ placement.rotation.T + placement.translation
+        p = points[self._f_cur]
+        force = _unit_rows(points[self._f_prev] - p) \
+            + self._f_has_next * _unit_rows(points[self._f_next] - p, allow_zero=True)
         offset = np.empty((4, 3))
-        gain = np.zeros((4, 3, self.n_cables))
+        gain = np.empty((4, 3, self.n_cables))
         for row, jid in ((0, self.shoulder_id), (2, self.elbow_id)):
-            offset[row] = -dyn[jid, :3]
-            offset[row + 1] = -dyn[jid, 3:]
-            origin = self.data.oMi[jid].translation
-            for i, forces in enumerate(unit):
-                for joint, p, f in forces:
-                    if jid in self._supports[joint]:
-                        gain[row, :, i] += f
-                        gain[row + 1, :, i] += np.cross(p - origin, f)
+            placement, f = self.data.oMi[jid], self.data.f[jid]
+            offset[row] = -(placement.rotation @ f.linear)
+            offset[row + 1] = -(placement.rotation @ f.angular)
+            select = self._f_sum[jid]
+            gain[row] = force.T @ select.T
+            gain[row + 1] = _cross_rows(p - placement.translation, force).T @ select.T
         return ReactionMap(offset=offset, gain=gain, critical=self.critical.copy())
 
     def reactions(self, q, qd, qdd, tensions) -> JointReactions:
@@ -256,6 +292,21 @@ class ReactionModel:
                               elbow_force_n=vec[2], elbow_moment_nm=vec[3],
                               axis_moments_nm=axis_moments,
                               safety_indices=np.linalg.norm(vec, axis=1) / self.critical)
+
+
+def _unit_rows(v: np.ndarray, allow_zero: bool = False) -> np.ndarray:
+    """Rows of v (E, 3) scaled to unit length; zero rows stay zero when allow_zero."""
+    norm = np.sqrt(np.einsum('ij,ij->i', v, v))
+    short = norm < 1e-12
+    if short.any() and not allow_zero:
+        raise ControllerInputError('two consecutive cable points coincide; direction undefined')
+    return v / np.where(short, np.inf, norm)[:, None]
+
+
+def _cross_rows(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Row-wise u x v for (E, 3) arrays (np.cross costs more than the product for small E)."""
+    return np.stack([u[:, 1] * v[:, 2] - u[:, 2] * v[:, 1], u[:, 2] * v[:, 0] - u[:, 0] * v[:, 2],
+                     u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]], axis=1)
 
 
 def _unit(v: np.ndarray) -> np.ndarray:

@@ -8,10 +8,14 @@ torque tau (n,) [N m], find tensions T (m,) [N] with
 (t_min > 0 keeps every cable taut). Three ways to pick one T of the 2-parameter family
 T = T_bar + N(A) m (Eqs. 3-4):
 
-- `min_norm`: min ||T||^2, a QP solved by OSQP. The solver is set up once per allocator (the
-  sparsity of [A; I] is fixed) and every call only `update`s A, tau and the bounds, warm-started
-  from the previous solution; polishing makes the active set exact.
-- `min_sum`: the nullspace LP of Eq. 5, min c^T m over t_min <= T_bar + N m <= t_max, by HiGHS.
+- `min_norm`: min ||T||^2. When the nullspace is 2-D (m = n + 2 cables and A of full rank, as
+  on cable4) the admissible m form a convex polygon and the QP is solved exactly by enumerating
+  its candidates (`polygon_qp.min_norm_2d`, tens of microseconds). Otherwise a QP solved by
+  OSQP, set up once per allocator (the sparsity of [A; I] is fixed); every call only `update`s
+  A, tau and the bounds, warm-started from the previous solution; polishing makes the active
+  set exact.
+- `min_sum`: the nullspace LP of Eq. 5, min c^T m over t_min <= T_bar + N m <= t_max: an optimal
+  vertex of the polygon when the nullspace is 2-D (`polygon_qp.min_sum_2d`), HiGHS otherwise.
   The paper's objective sum(m_i) depends on the arbitrary basis N(A); we use c = N^T 1, so the
   objective is the total tension 1^T T (basis independent; the same LP up to the constant
   1^T T_bar).
@@ -19,8 +23,12 @@ T = T_bar + N(A) m (Eqs. 3-4):
   (shoulder force 100 N, shoulder moment 4 N m, elbow force 20 N, elbow moment 1 N m; paper 002
   Sec. V). The reactions are affine in T (see `reaction.ReactionMap`), so Eq. 13 is the convex
   second-order-cone program min t s.t. ||w_k(T)|| <= c_k t over the nullspace parameter m,
-  solved exactly by Clarabel (an interior-point conic solver) in about a millisecond, well
-  inside a 200 Hz command period; the index reached is in `status`.
+  solved exactly by Clarabel (an interior-point conic solver). The solver is built once per
+  nullspace dimension with a dense sparsity pattern and every call only `update`s A and b; the
+  index reached is in `status`.
+
+`exact_2d=False` forces the general solvers (OSQP, HiGHS) for every nullspace dimension, the
+cross-check of the polygon solver.
 
 When no admissible T exists (or the torque is outside the range of a singular A), the result is
 the nearest admissible T, min ||A T - tau||_2 over the box (bounded-variable least squares), with
@@ -45,6 +53,7 @@ from scipy.optimize import linprog, lsq_linear
 
 from .errors import ControllerInputError
 from .feasibility import check_bounds, nullspace_split
+from .polygon_qp import feasible_tol, min_norm_2d, min_sum_2d
 from .safety import check_vector
 
 __all__ = ['AllocationMethod', 'AllocationResult', 'TensionSolver', 'TensionAllocator']
@@ -93,7 +102,7 @@ class TensionSolver:
 
     def __init__(self, n_joints: int, n_cables: int, t_min, t_max,
                  method: str | AllocationMethod = AllocationMethod.MIN_NORM, *,
-                 residual_tol_nm: float = 1e-7) -> None:
+                 residual_tol_nm: float = 1e-7, exact_2d: bool = True) -> None:
         if n_joints < 1 or n_cables < 1:
             raise ControllerInputError(f'{n_joints=} and {n_cables=} must be >= 1')
         try:
@@ -106,9 +115,13 @@ class TensionSolver:
         self.n_joints, self.n_cables = n_joints, n_cables
         self.t_min, self.t_max = check_bounds(t_min, t_max, n_cables)
         self.residual_tol_nm = float(residual_tol_nm)
+        self.exact_2d = bool(exact_2d)
+        self._bound_tol = feasible_tol(self.t_max)
         self._setup_osqp()
         self._clarabel_settings = clarabel.DefaultSettings()
         self._clarabel_settings.verbose = False
+        self._clarabel_settings.presolve_enable = False   # keeps every row, so `update` applies
+        self._socp = {}                                   # nullspace dimension -> workspace
 
     # -- set-up ----------------------------------------------------------------------------
     def _setup_osqp(self) -> None:
@@ -176,7 +189,25 @@ class TensionSolver:
         return np.asarray(solution.x, dtype=float)
 
     # -- methods ---------------------------------------------------------------------------
+    def _split_2d(self, jac, tau):
+        """(T_bar, N) when the polygon solver applies (exact_2d, A T = tau solvable, 2-D
+        nullspace); 'nearest' when tau is outside the range of A; None for the general path."""
+        if not self.exact_2d or self.n_cables - self.n_joints != 2:
+            return None
+        t_bar, null_basis, residual = nullspace_split(jac, tau)
+        if residual > self.residual_tol_nm:
+            return 'nearest'
+        return (t_bar, null_basis) if null_basis.shape[1] == 2 else None
+
     def _min_norm(self, jac, tau):
+        split = self._split_2d(jac, tau)
+        if split is not None:
+            if isinstance(split, str):
+                return self._nearest(jac, tau)
+            t = min_norm_2d(split[0], split[1], self.t_min, self.t_max, self._bound_tol)
+            if t is None:
+                return self._nearest(jac, tau)
+            return t, True, 'polygon min_norm'
         n = self.n_joints
         self._ax[:, :n] = jac.T
         self._lower[:n] = tau
@@ -225,6 +256,11 @@ class TensionSolver:
             if np.all(t_bar >= self.t_min) and np.all(t_bar <= self.t_max):
                 return t_bar, True, 'unique solution'
             return self._nearest(jac, tau)
+        if self.exact_2d and null_basis.shape[1] == 2:
+            t = min_sum_2d(t_bar, null_basis, self.t_min, self.t_max, self._bound_tol)
+            if t is None:
+                return self._nearest(jac, tau)
+            return t, True, 'polygon min_sum'
         # paper 002, Eq. 5 with objective weights N^T 1 (total tension)
         res = linprog(null_basis.sum(axis=0),
                       A_ub=np.vstack([null_basis, -null_basis]),
@@ -262,21 +298,41 @@ class TensionSolver:
         b_vec[:m_cab] = self.t_max - t_bar
         a_mat[m_cab:2 * m_cab, :d] = -null_basis
         b_vec[m_cab:2 * m_cab] = t_bar - self.t_min
-        for j in range(k):                  # (t, w_j(m)) in the second-order cone
-            r0 = 2 * m_cab + (dim + 1) * j
-            a_mat[r0, d] = -1.0
-            b_vec[r0] = 0.0
-            a_mat[r0 + 1:r0 + 1 + dim, :d] = -slope[j]
-            b_vec[r0 + 1:r0 + 1 + dim] = base[j]
-        cost = np.zeros(d + 1)
-        cost[d] = 1.0
-        cones = [clarabel.NonnegativeConeT(2 * m_cab)] + [clarabel.SecondOrderConeT(dim + 1)] * k
-        x = self._conic(cost, a_mat, b_vec, cones)
+        heads = 2 * m_cab + (dim + 1) * np.arange(k)     # (t, w_j(m)) in the second-order cone
+        a_mat[heads, d] = -1.0
+        b_vec[heads] = 0.0
+        body = (heads[:, None] + 1 + np.arange(dim)).ravel()
+        a_mat[body, :d] = -slope.reshape(k * dim, d)
+        b_vec[body] = base.ravel()
+        x = self._socp_solve((d, k, dim), a_mat, b_vec)
         if x is None:
             return self._nearest(jac, tau)
         m_opt = x[:d]
         index = float(np.max(np.linalg.norm(base + slope @ m_opt, axis=1)))
         return t_bar + null_basis @ m_opt, True, f'safety max index={index:.6g}'
+
+    def _socp_solve(self, shape, a_mat, b_vec) -> Optional[np.ndarray]:
+        """Eq. 13's SOCP in a Clarabel workspace kept per shape (d, k, dim): the first call
+        builds it with every entry of A structural, later calls `update` A and b only."""
+        solver = self._socp.get(shape)
+        if solver is None:
+            d, k, dim = shape
+            rows, cols = a_mat.shape
+            pattern = sp.csc_matrix((a_mat.T.ravel(), np.tile(np.arange(rows), cols),
+                                     np.arange(0, rows * cols + 1, rows)), shape=(rows, cols))
+            cost = np.zeros(cols)
+            cost[d] = 1.0
+            cones = ([clarabel.NonnegativeConeT(rows - (dim + 1) * k)]
+                     + [clarabel.SecondOrderConeT(dim + 1)] * k)
+            solver = clarabel.DefaultSolver(sp.csc_matrix((cols, cols)), cost, pattern, b_vec,
+                                            cones, self._clarabel_settings)
+            self._socp[shape] = solver
+        else:
+            solver.update(A=a_mat.T.ravel(), b=b_vec)
+        solution = solver.solve()
+        if str(solution.status) not in ('Solved', 'AlmostSolved'):
+            return None
+        return np.asarray(solution.x, dtype=float)
 
     def _nearest(self, jac, tau):
         res = lsq_linear(jac, tau, bounds=(self.t_min, self.t_max), method='bvls')
@@ -294,19 +350,19 @@ class TensionSolver:
         if tau_arr.shape != (self.n_joints,):
             raise ControllerInputError(
                 f'tau.shape={tau_arr.shape} but ({self.n_joints},) is required')
-        if not np.all(np.isfinite(jac)):
+        if not np.isfinite(jac).all():
             raise ControllerInputError('jacobian is not finite')
-        if not np.all(np.isfinite(tau_arr)):
+        if not np.isfinite(tau_arr).all():
             raise ControllerInputError(f'tau={tau_arr} is not finite')
         return jac, tau_arr
 
     def _result(self, jac, tau, tensions, feasible, status, start) -> AllocationResult:
         t = np.clip(np.asarray(tensions, dtype=float), self.t_min, self.t_max)
-        if not np.all(np.isfinite(t)):      # defensive: never hand out NaN
+        if not np.isfinite(t).all():        # defensive: never hand out NaN
             t, feasible, status = self.t_min.copy(), False, f'{status}; non-finite -> t_min'
-        residual = float(np.max(np.abs(jac @ t - tau)))
+        residual = float(abs(jac @ t - tau).max())
         feasible = bool(feasible and residual <= self.residual_tol_nm)
-        margin = float(np.min(np.minimum(t - self.t_min, self.t_max - t)))
+        margin = float(np.minimum(t - self.t_min, self.t_max - t).min())
         t.setflags(write=False)
         return AllocationResult(tensions_n=t, feasible=feasible, residual_nm=residual,
                                 margin_n=margin, method=self.method.value,

@@ -10,6 +10,16 @@ hardware_bridge:
     rate_hz: 100.0                 # bridge cycle: supervision, SYNC (can), joint_states
     command_timeout: 0.25         # [s] no valid command -> hold (quick stop in torque mode)
     diagnostics_period: 1.0       # [s]
+    command_deadline: 0.0         # [s] effort/tension command lifetime from its stamp; 0 = max(5 periods, 0.05 s)
+    realtime_priority: 50         # SCHED_FIFO of every thread + mlockall; 0 = off (docs/bridge_safety.md)
+    supervisor:                   # the bridge's own limits (docs/bridge_safety.md)
+      position_margin_rad: 0.02   # inside the URDF limits; motion into the band trips
+      velocity_factor: 1.0        # |v| limit = URDF velocity limit x this
+      end_point_speed_max_m_s: 0.0  # 0 = off
+      reduced_speed: false        # true: end point capped at 0.25 m/s (ISO 10218-1 T1)
+      runaway_cycles: 5           # cycles at >= 95 % effort with growing |v|
+      forecast_cycles: 2          # velocity forecast horizon under an effort command; 0 = off
+      stop_timeout_s: 1.0         # quick stop -> disable at rest, at the latest after this
     can:
       interface: virtual          # socketcan on a real bus
       channel: exo_can0           # can0 on a real bus

@@ -198,7 +198,8 @@ class CommandGate:
 
     `submit` raises CommandError (the backend is not touched) or returns the command written,
     or None when the backend is not ENABLED (the command is counted as ignored and kept as
-    `last_ignored`, so the caller may apply a still-fresh one right after enable).
+    `last_ignored`, so the caller may apply a still-fresh one right after enable). The bridge
+    uses the two halves apart: `check` at arrival, `apply` in the cycle that applies it.
     """
 
     def __init__(self, validator: CommandValidator, backend) -> None:
@@ -214,11 +215,20 @@ class CommandGate:
 
     def submit(self, names: Sequence[str], position=(), velocity=(), effort=()
                ) -> Optional[ActuatorCommand]:
+        """Validate and apply at once (`check` then `apply`)."""
+        return self.apply(self.check(names, position, velocity, effort))
+
+    def check(self, names: Sequence[str], position=(), velocity=(), effort=()
+              ) -> ActuatorCommand:
+        """Validate only (counted as rejected when it raises); the bridge applies it later."""
         try:
-            cmd = self.validator.validate(names, position, velocity, effort)
+            return self.validator.validate(names, position, velocity, effort)
         except CommandError:
             self.rejected += 1
             raise
+
+    def apply(self, cmd: ActuatorCommand) -> Optional[ActuatorCommand]:
+        """Write a validated command if the backend is ENABLED; else keep it as last_ignored."""
         if self.backend.state is not BridgeState.ENABLED:
             self.ignored += 1
             self.last_ignored = cmd

@@ -12,13 +12,19 @@ in the cyclic modes, and a motor + load model.
 Motion model, per axis at every SYNC with dt the measured time since the previous SYNC
 (output units: rad or m, N m or N):
 - start: each axis at its `initial_position` (as if homed there; 0 by default);
-- CSP: actual position = target (+ offset 0x60B0) at each SYNC (an ideal position loop, so the
-  velocity offset 0x60B1 is received and kept but has nothing to speed up);
-- CSV: velocity = target (+ offset), position integrates it;
+- CSP: actual position follows target (+ offset 0x60B0) at each SYNC (an ideal position loop,
+  so the velocity offset 0x60B1 is received and kept but has nothing to speed up), at most at
+  the speed limit min(0x607F, 0x6080); a demand the axis cannot follow by more than the
+  following-error window 0x6065 faults with 0x8611;
+- CSV: velocity = target (+ offset), clipped to min(0x607F, 0x6080); position integrates it;
 - CST: J * a = tau - b * v (built-in inertia J and viscous damping b), semi-implicit Euler in
   1 ms sub-steps; or, when a `dynamics` callback couples the drives to an arm model, the
   callback integrates the joint torques of all axes at once;
-- PPM: trapezoidal profile (0x6081, 0x6083) to the accepted target;
+- PPM: trapezoidal profile (0x6081 within min(0x607F, 0x6080), 0x6083) to the accepted target;
+- drive-side limits as written by the master: a position target beyond the software limits
+  0x607D is clipped to the limit (PPM, CSP; CSV stops there), with statusword bit 11 (internal
+  limit active) set; CST torque is clipped to the output current limit 0x3001:02 (per-mille
+  of the rated torque = I_max / I_nom * 1000);
 - Quick stop active: decelerate at 0x6085 to standstill, then hold;
 - power stage off (Switch on disabled, Ready, Switched on, Fault): no torque.
 
@@ -148,6 +154,9 @@ class EmulatedDrive:
         self._ppm_ack = False
         self._ppm_moving = False
         self._hold_position: Optional[float] = None
+        self._csp_ref: Optional[float] = None
+        self._lag = 0.0
+        self._limit_active = False
         self._fra_since: Optional[float] = None
         self._timers: List[threading.Timer] = []
         self._needs_comm_reset = False
@@ -241,10 +250,32 @@ class EmulatedDrive:
                     word |= 0x0400
             else:
                 word |= 0x1000          # drive follows the command value
+            if self._limit_active:
+                word |= 0x0800          # internal limit active (software position limit)
         if self.mode in (OperationMode.CSP, OperationMode.PPM) and \
-                self.faults.position_disturbance and self._following_error_exceeded():
+                self._following_error_exceeded():
             word |= 0x2000              # following error
         return word
+
+    # -- drive-side limits (as the master wrote them) ------------------------------------
+    def speed_limit(self) -> float:
+        """min(0x607F, 0x6080) at the output [rad/s or m/s]."""
+        units = min(self._u(0x607F, 0), self._u(0x6080, 0))
+        return abs(self.drive.from_velocity_units(units))
+
+    def position_limits(self) -> Tuple[float, float]:
+        """Software limits 0x607D at the output [rad or m], ordered (+-inf when unset)."""
+        lo, hi = self._u(0x607D, 1), self._u(0x607D, 2)
+        if lo <= -(1 << 31) and hi >= (1 << 31) - 1:
+            return -math.inf, math.inf
+        a, b = self.drive.from_increments(lo), self.drive.from_increments(hi)
+        return min(a, b), max(a, b)
+
+    def _clip_position(self, target: float) -> float:
+        lo, hi = self.position_limits()
+        clipped = min(max(target, lo), hi)
+        self._limit_active = clipped != target
+        return clipped
 
     # -- SDO callbacks -------------------------------------------------------------------
     def _refusal(self, index: int, subindex: int, access: str) -> Optional[int]:
@@ -540,6 +571,9 @@ class EmulatedDrive:
     def _enter_enabled(self) -> None:
         self.state = State.OPERATION_ENABLED
         self._hold_position = None
+        self._csp_ref = None
+        self._lag = 0.0
+        self._limit_active = False
         self._ppm_target = self._ppm_queued = None
         self._ppm_moving = False
         self._ppm_ack = False
@@ -554,6 +588,7 @@ class EmulatedDrive:
             if word & CW.RELATIVE:
                 base = self._ppm_target if self._ppm_target is not None else self.position
                 target = base + (target - self.drive.offset)
+            target = self._clip_position(target)
             if word & CW.CHANGE_IMMEDIATELY or not self._ppm_moving:
                 self._ppm_target, self._ppm_queued = target, None
                 self._ppm_moving = True
@@ -566,7 +601,8 @@ class EmulatedDrive:
 
     def _following_error_exceeded(self) -> bool:
         window = self._u(0x6065, 0) / abs(self.drive.increments_per_output_unit())
-        return abs(self.faults.position_disturbance) > window
+        lag = self._lag if self.mode == OperationMode.CSP else self.faults.position_disturbance
+        return abs(lag) > window
 
     def _enter_fault(self, code: int, send: bool = True) -> None:
         self.error_code = code
@@ -622,7 +658,8 @@ class EmulatedDrive:
             return 0.0
         if self.mode == OperationMode.CST:
             permille = _i16(self.targets[0x6071]) + _i16(self.targets[0x60B2])
-            limit = d.current_limit_a * d.torque_constant_nm_per_a / d.rated_torque_nm * 1000.0
+            nominal = self._u(0x3001, 1)
+            limit = self._u(0x3001, 2) / nominal * 1000.0 if nominal else 0.0
             return d.from_permille(max(-limit, min(limit, permille)))
         return 0.0
 
@@ -631,15 +668,26 @@ class EmulatedDrive:
         s = self.state
         if s == State.OPERATION_ENABLED and self.mode == OperationMode.CSP:
             demand = d.from_increments(_i32(self.targets[0x607A]) + _i32(self.targets[0x60B0]))
-            new = demand - self.faults.position_disturbance
+            target = self._clip_position(demand)
+            disturbance = self.faults.position_disturbance
+            if self._csp_ref is None:
+                self._csp_ref = self.position + disturbance
+            max_step = self.speed_limit() * dt
+            self._csp_ref += max(-max_step, min(max_step, target - self._csp_ref))
+            new = self._csp_ref - disturbance
             self.velocity = (new - self.position) / dt if dt > 0 else 0.0
             self.position = new
+            self._lag = target - new
             self.effort = d.from_permille(_i16(self.targets[0x60B2]))
             self._check_following_error()
         elif s == State.OPERATION_ENABLED and self.mode == OperationMode.CSV:
-            self.velocity = d.from_velocity_units(_i32(self.targets[0x60FF])
-                                                  + _i32(self.targets[0x60B1]))
-            self.position += self.velocity * dt
+            v_max = self.speed_limit()
+            demand = d.from_velocity_units(_i32(self.targets[0x60FF]) + _i32(self.targets[0x60B1]))
+            self.velocity = max(-v_max, min(v_max, demand))
+            new = self._clip_position(self.position + self.velocity * dt)
+            if self._limit_active:
+                self.velocity = 0.0
+            self.position = new
             self.effort = d.from_permille(_i16(self.targets[0x60B2])) + self.damping * self.velocity
         elif s == State.OPERATION_ENABLED and self.mode == OperationMode.PPM:
             self._step_ppm(dt)
@@ -681,7 +729,7 @@ class EmulatedDrive:
             self.velocity = 0.0
             return
         per_rpm = 2 * math.pi / 60.0 / d.gear_ratio * abs(d.output_gain)
-        v_max = self._u(0x6081, 0) * d.velocity_unit_rpm * per_rpm
+        v_max = min(self._u(0x6081, 0) * d.velocity_unit_rpm * per_rpm, self.speed_limit())
         a_max = max(1, self._u(0x6083, 0)) * per_rpm
         error = self._ppm_target - self.position
         v_stop = math.sqrt(2.0 * a_max * abs(error))

@@ -144,6 +144,7 @@ class SimBackend(Backend):
         self._substeps_total = 0
         self._lost_s = 0.0
         self._at_stop = np.zeros(n, dtype=bool)
+        self._tril = np.tril_indices(n, -1)
 
     # -- Backend -----------------------------------------------------------------------------
     def open(self) -> None:
@@ -290,10 +291,14 @@ class SimBackend(Backend):
             self._at_stop[:] = False
             return n_sub
         model, data = self._model, self._data
-        M = pin.crba(model, data, self._q)
-        M = np.triu(M) + np.triu(M, 1).T
-        minv_diag = np.diag(np.linalg.inv(M))
-        m_eff = 1.0 / minv_diag
+        if self.cable_driven:
+            M = None                         # only the servo needs M itself
+        else:
+            M = np.array(pin.crba(model, data, self._q))    # upper triangle filled
+            M[self._tril] = M.T[self._tril]
+        # diagonal of M^-1 (effective inertia per joint) without inverting M: pinocchio's
+        # O(n) Minverse algorithm fills the upper triangle of data.Minv
+        m_eff = 1.0 / np.diagonal(pin.computeMinverse(model, data, self._q))
         if self.cable_driven:
             J = self._cable_terms()[0]
             self._tension = np.clip(self._cmd.effort, 0.0, self._tension_max)

@@ -4,6 +4,11 @@ Armed by the first valid command after enable, fed by every valid command, check
 bridge cycle with a monotonic time; trips once per silence (re-armed by the next command).
 The hold depends on the interface of the last command: position -> hold the last position
 target (feed-forward dropped), velocity -> zero velocity, effort (torque, tension) -> quick stop.
+
+Command deadline (`CommandDeadline`): an effort or tension command lives `deadline_s` from its
+header stamp (ROS time of the same host), or from its arrival when it has no stamp. One that is
+already dead when it arrives, or by the cycle that would apply it, is never applied (`stale`);
+when the last applied one dies without a fresh one, the bridge holds the arm itself (`missed`).
 """
 from __future__ import annotations
 
@@ -11,7 +16,8 @@ import math
 from dataclasses import dataclass
 from typing import Optional
 
-__all__ = ['CommandWatchdog', 'WatchdogTrip', 'HOLD_ACTIONS']
+__all__ = ['CommandWatchdog', 'WatchdogTrip', 'HOLD_ACTIONS', 'CommandDeadline',
+           'default_deadline_s']
 
 HOLD_ACTIONS = {'position': 'hold last position', 'velocity': 'zero velocity',
                 'effort': 'quick stop'}
@@ -64,3 +70,30 @@ class CommandWatchdog:
         self.trips += 1
         return WatchdogTrip(silence_s=silence, timeout_s=self.timeout_s,
                             interface=self._interface, action=HOLD_ACTIONS[self._interface])
+
+
+def default_deadline_s(period_s: float) -> float:
+    """Default lifetime of an effort command: max(5 bridge periods, 0.05 s)."""
+    return max(5.0 * period_s, 0.05)
+
+
+class CommandDeadline:
+    """Lifetime `deadline_s` > 0 [s] of effort/tension commands, on integer ROS-time ns."""
+
+    def __init__(self, deadline_s: float) -> None:
+        if not (math.isfinite(deadline_s) and deadline_s > 0):
+            raise ValueError(f'{deadline_s=} must be finite and > 0')
+        self.deadline_s = float(deadline_s)
+        self._deadline_ns = int(round(deadline_s * 1e9))
+        self.stale = 0
+        self.missed = 0
+
+    @staticmethod
+    def born_ns(stamp_ns: int, arrival_ns: int) -> int:
+        """Where a command's life starts: its stamp, or its arrival (a stamp from the future
+        counts from the arrival, so a skewed clock cannot make a command live longer)."""
+        return min(stamp_ns, arrival_ns) if stamp_ns > 0 else arrival_ns
+
+    def expired(self, born_ns: int, now_ns: int) -> bool:
+        """True when a command born at `born_ns` is dead at `now_ns`."""
+        return now_ns - born_ns > self._deadline_ns

@@ -1,6 +1,6 @@
 """The suite's Jazzy node skeleton in one place: init, spin, clean shutdown, start-up errors.
 
-`init` is rclpy.init after the suite's DDS set-up (`dds.configure_environment`);
+`init` is rclpy.init after the suite's DDS set-up (`dds.configure_environment`, logged);
 `spin` is `init` / `rclpy.spin` / `destroy_node` / `try_shutdown`, with Ctrl-C and external
 shutdown as a normal end, a start-up error (bad parameter, unknown robot) as a fatal log line
 and an exit code instead of a traceback, and the RuntimeError rclpy raises when a take is
@@ -14,16 +14,17 @@ import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
-from .dds import configure_environment
+from .dds import configure_environment, describe
 from .errors import ExoError
 
 __all__ = ['init', 'spin']
 
 
 def init(args: Optional[Sequence[str]] = None, **kwargs: Any) -> None:
-    """rclpy.init for a suite process: user data over UDP loopback unless a profile is chosen."""
+    """rclpy.init for a suite process after the DDS set-up for its discovery range, logged once."""
     configure_environment()
     rclpy.init(args=args, **kwargs)
+    rclpy.logging.get_logger('exo_msgs_py.dds').info(describe())
 
 
 def spin(factory: Callable[[], Node], name: str, args: Optional[Sequence[str]] = None,

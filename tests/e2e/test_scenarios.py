@@ -14,6 +14,7 @@ ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / 'demo'))
 
 import analysis  # noqa: E402
+import bands  # noqa: E402
 import scenarios  # noqa: E402
 from bagdata import load_run  # noqa: E402
 
@@ -26,52 +27,77 @@ def out_dir(tmp_path_factory):
     return tmp_path_factory.mktemp('e2e')
 
 
-def _run(name, out_dir):
-    result = scenarios.run(SHORT[name], out_dir, progress=lambda m: None)
+def _run(name, out_dir, stress=None):
+    result = scenarios.run(SHORT[name], out_dir / (stress or 'quiet'), progress=lambda m: None,
+                           stress=stress)
     run = load_run(result.bag)
     assert run.counts.get('joint_states', 0) > 100, run.counts
     return run
 
 
+def _judged(name, run, figures):
+    """The scenario's figures with the loop-health ones, asserted within the demo's bands."""
+    robot = {'paper000': 'industrial6', 'can': 'industrial6', 'paper001': 'rehab4',
+             'paper002': 'cable4'}[SHORT[name].group]
+    values = dict(figures.values, **analysis.loop_health(run, robot))
+    print(name, {k: v for k, v in values.items() if isinstance(v, (int, float))})
+    assert not bands.failures(name, values), bands.failures(name, values)
+    return values
+
+
+STRESSED = [('paper001_vsdh_constraint', 'cpu_hogs'), ('paper001_vsdh_constraint', 'stop_controller'),
+            ('paper000_xz_pe', 'cpu_hogs'), ('paper000_xz_pe', 'stop_controller'),
+            ('paper002_min_norm', 'cpu_hogs')]
+
+
+@pytest.mark.parametrize('name,stress', STRESSED, ids=[f'{n}-{s}' for n, s in STRESSED])
+def test_closed_loop_holds_its_bands_on_a_busy_machine(name, stress, out_dir):
+    """Two busy processes, or the controller stopped 100 ms every 0.5 s: the same bands."""
+    run = _run(name, out_dir, stress)
+    if name.startswith('paper000'):
+        figures = analysis.tracking(run, 'industrial6')
+    elif name.startswith('paper001'):
+        figures = analysis.reach(run, 'rehab4', scenarios.X_D_001)
+    else:
+        figures = analysis.cables(run, 'cable4')
+    _judged(name, run, figures)
+
+
 def test_paper000_pe_row_flattens_potential_energy_and_arm_tracks(out_dir):
-    pe = analysis.tracking(_run('paper000_xz_pe', out_dir), 'industrial6').values
-    nope = analysis.tracking(_run('paper000_xz_nope', out_dir), 'industrial6').values
+    run = _run('paper000_xz_pe', out_dir)
+    pe = _judged('paper000_xz_pe', run, analysis.tracking(run, 'industrial6'))
+    run = _run('paper000_xz_nope', out_dir)
+    nope = _judged('paper000_xz_nope', run, analysis.tracking(run, 'industrial6'))
     print(f"PEVI plan without/with: {nope['pevi_plan_js']:.4f} / {pe['pevi_plan_js']:.3e} J s; "
           f"measured {nope['pevi_measured_js']:.4f} / {pe['pevi_measured_js']:.4f} J s; "
           f"tracking after 1 s {pe['tracking_error_after_1s_mm']:.3f} mm")
     assert pe['pevi_plan_js'] < 1e-3 * nope['pevi_plan_js']
     assert pe['pevi_measured_js'] < nope['pevi_measured_js']
-    assert pe['tracking_error_after_1s_mm'] < 10.0
 
 
 def test_paper001_vsdh_reaches_the_target_and_keeps_the_plane(out_dir):
-    v = analysis.reach(_run('paper001_vsdh_constraint', out_dir), 'rehab4', scenarios.X_D_001).values
-    print(v)
-    assert v['final_error_mm'] < 5.0
+    run = _run('paper001_vsdh_constraint', out_dir)
     # the unit tests hold the plane to 1e-7 m on the model; through DDS, HTF, 200 Hz sampling and
-    # the sim's unmodelled friction a few mm remain (Eq. 51 leaves tens of mm)
-    assert v['plane_distance_max_mm'] < 10.0
+    # the sim's friction a few mm remain (Eq. 51 leaves tens of mm): the band is 10 mm
+    _judged('paper001_vsdh_constraint', run, analysis.reach(run, 'rehab4', scenarios.X_D_001))
 
 
 def test_paper002_cable_arm_tracks_with_tensions_in_bounds_and_safety_lowers_shoulder_force(
         out_dir):
     run = _run('paper002_min_norm', out_dir)
-    f = analysis.cables(run, 'cable4').values
+    f = _judged('paper002_min_norm', run, analysis.cables(run, 'cable4'))
     print(f"joint tracking error max {f['joint_error_max_rad']:.4f} rad, end point "
           f"{f['tracking_error_max_mm']:.2f} mm; tensions {f['tension_min_n']:.1f}.."
           f"{f['tension_max_n']:.1f} N; shoulder-force index on this motion min_norm "
           f"{f['offline_shoulder_index_min_norm']:.3f}, safety {f['offline_shoulder_index_safety']:.3f}")
-    assert f['tensions_within_bounds']
     assert run.counts.get('cable_command', 0) > 100
-    assert f['joint_error_max_rad'] < 0.1
     # paper 002 Sec. V: Eq. 13's tensions lower the largest shoulder force by 10-50 %
     assert f['offline_shoulder_index_safety'] <= 0.9 * f['offline_shoulder_index_min_norm']
 
 
 def test_can_ppm_circle_tracks_through_emulated_epos4(out_dir):
-    f = analysis.tracking(_run('can_ppm', out_dir), 'industrial6').values
-    print(f)
-    assert f['tracking_error_after_1s_mm'] < 20.0
+    run = _run('can_ppm', out_dir)
+    _judged('can_ppm', run, analysis.tracking(run, 'industrial6'))
 
 
 def test_bridge_holds_when_the_controller_dies(ros):

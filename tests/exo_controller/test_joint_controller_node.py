@@ -22,8 +22,11 @@ def rehab4():
 
 
 def make_loop(robot, **kw):
+    """The loop on an ideal plant: no loop delay to compensate, gains as configured."""
     kw.setdefault('rate_hz', RATE)
     kw.setdefault('law', 'computed_torque')
+    kw.setdefault('delay_compensation', False)
+    kw.setdefault('delay_budget_s', 0.0)
     return JointControlLoop(robot, load_loop_params(robot.name, **kw))
 
 
@@ -153,7 +156,9 @@ def test_vsdh_goal_point_through_the_loop_at_1khz(rehab4):
     print(f'loop at 1 kHz: final error {1e3 * err:.3f} mm, max |plane distance| '
           f'{np.max(np.abs(dist)):.2e} m (HTF ramp-in included), peak |tau|/limit {peak:.2f}')
     assert err <= 1e-3 and st[0].level == Level.OK
-    assert np.max(np.abs(dist)) <= 1e-6
+    # the plane term decays at plane_omega 45 rad/s (sized for the node loop's delay budget):
+    # about 2e-6 m here, against 1e-10 m in continuous time
+    assert np.max(np.abs(dist)) <= 5e-6
 
 
 # --- the node, over DDS ----------------------------------------------------------------------

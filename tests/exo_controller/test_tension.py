@@ -184,8 +184,8 @@ def test_result_is_frozen_and_read_only(robot):
 
 def test_direct_solver_path_gives_the_public_osqp_api_result():
     rng = np.random.default_rng(9)
-    fast = TensionSolver(4, 6, 5.0, 200.0, 'min_norm')
-    public = TensionSolver(4, 6, 5.0, 200.0, 'min_norm')
+    fast = TensionSolver(4, 6, 5.0, 200.0, 'min_norm', exact_2d=False)
+    public = TensionSolver(4, 6, 5.0, 200.0, 'min_norm', exact_2d=False)
     assert fast._raw is not None
     public._raw = None
     for _ in range(100):
@@ -194,3 +194,59 @@ def test_direct_solver_path_gives_the_public_osqp_api_result():
         a, b = fast.solve(jac, tau), public.solve(jac, tau)
         assert a.feasible == b.feasible
         np.testing.assert_allclose(a.tensions_n, b.tensions_n, atol=1e-6)
+
+
+def cold_socp(jac, tau, reaction, lo, hi):
+    """Eq. 13 built from scratch for one state: min t s.t. ||w_k(T)|| <= c_k t, A T = tau,
+    lo <= T <= hi over x = (T, t), one cold Clarabel solve (no nullspace parameterisation)."""
+    import clarabel
+    import scipy.sparse as sp
+    n, m = jac.shape
+    k, dim = reaction.offset.shape
+    eye = np.eye(m)
+    blocks = [np.hstack([jac, np.zeros((n, 1))]), np.hstack([eye, np.zeros((m, 1))]),
+              np.hstack([-eye, np.zeros((m, 1))])]
+    b = [tau, hi, -lo]
+    for j in range(k):
+        head = np.zeros((1, m + 1))
+        head[0, m] = -1.0
+        blocks += [head, np.hstack([-reaction.gain[j] / reaction.critical[j], np.zeros((dim, 1))])]
+        b += [np.zeros(1), reaction.offset[j] / reaction.critical[j]]
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    cost = np.zeros(m + 1)
+    cost[m] = 1.0
+    sol = clarabel.DefaultSolver(sp.csc_matrix((m + 1, m + 1)), cost, sp.csc_matrix(np.vstack(blocks)),
+                                 np.concatenate(b), [clarabel.ZeroConeT(n), clarabel.NonnegativeConeT(2 * m)]
+                                 + [clarabel.SecondOrderConeT(dim + 1)] * k, settings).solve()
+    assert str(sol.status) == 'Solved', sol.status
+    return np.asarray(sol.x[:m]), float(sol.x[m])
+
+
+def test_safety_reaches_the_optimum_of_a_cold_socp_along_a_motion(robot):
+    """The kept Clarabel workspace (updated every call) gives the optimum of Eq. 13 built from
+    scratch: max safety index within 1e-6 (relative). The minimising tensions need not be unique
+    (the max is often set by one index that is flat along part of the nullspace), so only the
+    index is compared; the tensions must make the torque within the bounds."""
+    from exo_controller.reaction import ReactionModel
+    alloc = TensionAllocator(robot, 'safety')
+    model = ReactionModel(robot)
+    lo, hi = robot.tension_min, robot.tension_max
+    q0 = np.array([1.05812, 0.632265, 0.809743, 0.488101])
+    rng = np.random.default_rng(31)
+    compared = 0
+    for s in np.linspace(0.0, 1.0, 40):
+        q = q0 + s * np.array([-0.3, 0.2, -0.4, 0.5])
+        qd, qdd = rng.normal(scale=0.3, size=4), rng.normal(scale=1.0, size=4)
+        tau = robot.inverse_dynamics(q, qd, qdd)
+        res = alloc.allocate(q, tau, qd, qdd)
+        if not res.feasible:
+            continue
+        reaction = model.reaction_map(q, qd, qdd)
+        _, index_ref = cold_socp(robot.cable_jacobian(q), tau, reaction, lo, hi)
+        index = float(np.max(reaction.safety_indices(res.tensions_n)))
+        assert index == pytest.approx(index_ref, rel=1e-6, abs=1e-9)
+        np.testing.assert_allclose(robot.cable_jacobian(q) @ res.tensions_n, tau, atol=EQ_TOL)
+        assert np.all(res.tensions_n >= lo - BOUND_TOL) and np.all(res.tensions_n <= hi + BOUND_TOL)
+        compared += 1
+    assert compared >= 30

@@ -382,3 +382,79 @@ def test_close_brings_every_drive_to_switch_on_disabled_and_is_idempotent(make):
     backend.close()
     time.sleep(0.05)
     assert backend.emulator.sync_count == sync_count       # SYNC off
+
+
+# -- drive-side limits written at boot, honoured by the emulated drives ------------------------
+
+def test_boot_writes_the_drive_side_limits_and_reads_them_back(make):
+    backend = make(six('CSP'))
+    d = backend.drives[0]
+    cfg = backend.configuration[d.name]
+    speed = int(round(d.max_motor_speed_rpm / d.velocity_unit_rpm))
+    assert cfg[(0x607F, 0)] == speed and cfg[(0x6080, 0)] == speed
+    assert (cfg[(0x607D, 1)], cfg[(0x607D, 2)]) == d.software_limits_increments()
+    assert cfg[(0x6065, 0)] == d.following_error_increments()
+    assert cfg[(0x3001, 2)] == d.current_limit_ma
+    e = backend.emulator.drives[0]
+    assert e.position_limits() == pytest.approx((d.position_min, d.position_max), abs=1e-5)
+    assert e.speed_limit() == pytest.approx(6000 / 160 * 2 * np.pi / 60, rel=1e-6)
+
+
+def test_csp_target_beyond_the_software_limit_is_clipped_there(make):
+    start = [2.95] * 6
+    backend = make(six('CSP'), emulator_options={'initial_positions': start})
+    backend.enable()
+    upper = backend.drives[0].position_max                     # 3.0171 rad
+    for k in range(1, 60):                                     # 0.4 rad/s ramp to 3.19 rad
+        backend.write(ActuatorCommand(backend.names, position=np.array(start) + 0.004 * k))
+        time.sleep(0.01)
+    wait_for(lambda: np.allclose(backend.read().position, upper, atol=2e-4),
+             what='every joint stopped at 0x607D:02')
+    assert all(e.statusword & 0x0800 for e in backend.emulator.drives)   # internal limit
+    assert backend.state == BridgeState.ENABLED                 # clipped, not a fault
+    time.sleep(0.1)
+    assert np.all(backend.read().position <= upper + 2e-4)
+
+
+def test_csp_step_beyond_the_speed_limit_lags_into_a_following_error_fault(make):
+    backend = make(six('CSP'))
+    backend.enable()
+    t0 = time.monotonic()
+    backend.write(ActuatorCommand(backend.names, position=np.full(6, 1.0)))
+    wait_for(lambda: backend.state == BridgeState.FAULT, what='following error fault')
+    elapsed = time.monotonic() - t0
+    for e in backend.emulator.drives:
+        assert e.error_code == 0x8611 and 0x8611 in e.emcy_sent
+        assert abs(e.position) <= e.speed_limit() * elapsed + 1e-3   # never faster than 0x607F
+    assert 'Following error' in backend.fault_reason
+
+
+def test_csv_velocity_beyond_0x607f_is_clipped(make):
+    backend = make(six('CSV'))
+    backend.enable()
+    backend.write(ActuatorCommand(backend.names, velocity=np.full(6, 2.4)))
+    wait_for(lambda: all(abs(e.velocity) > 1.0 for e in backend.emulator.drives),
+             what='the axes moving')
+    for e in backend.emulator.drives:                # under the limit: passed through
+        assert e.speed_limit() > 2.4 and abs(e.velocity) == pytest.approx(2.4, rel=1e-3)
+    fast = [dataclasses.replace(d, max_motor_speed_rpm=1500) for d in six('CSV')]
+    slow = make(fast)
+    slow.enable()
+    slow.write(ActuatorCommand(slow.names, velocity=np.full(6, 2.4)))
+    wait_for(lambda: all(abs(e.velocity) > 0.5 for e in slow.emulator.drives),
+             what='the slow axes moving')
+    for e in slow.emulator.drives:
+        assert abs(e.velocity) == pytest.approx(e.speed_limit(), rel=1e-3)
+        assert e.speed_limit() < 2.4
+
+
+def test_cst_torque_beyond_the_current_limit_is_clipped(make):
+    backend = make(six('CST'))
+    backend.enable()
+    d = backend.drives[0]
+    peak = d.current_limit_effort()                              # 9 A * 0.05 N m/A * 160 = 72
+    backend.write(ActuatorCommand(backend.names, effort=np.array([100.0, 0, 0, 0, 0, 0])))
+    e = backend.emulator.drives[0]
+    wait_for(lambda: e.torque_command() != 0.0, what='the torque applied')
+    assert e.torque_command() == pytest.approx(peak, rel=1e-3)
+    assert peak == pytest.approx(72.0)

@@ -242,3 +242,27 @@ def test_actuator_command_interface_follows_the_filled_fields():
     assert ActuatorCommand(NAMES, position=z, effort=z).interface == 'position'
     assert ActuatorCommand(NAMES, velocity=z, effort=z).interface == 'velocity'
     assert ActuatorCommand(NAMES, effort=z).interface == 'effort'
+
+
+def test_gate_check_then_apply_counts_rejected_ignored_and_accepted():
+    from exo_hardware.backend import BridgeState
+    from exo_hardware.commands import CommandGate, CommandValidator, joint_limits
+    from exo_description import load_robot
+    robot = load_robot('rehab4')
+
+    class Backend:
+        names = tuple(robot.joint_names)
+        state = BridgeState.DISABLED
+        written = []
+
+        def write(self, cmd):
+            self.written.append(cmd)
+    backend = Backend()
+    gate = CommandGate(CommandValidator(joint_limits(robot)), backend)
+    with pytest.raises(CommandError):
+        gate.check(robot.joint_names, effort=[0.0, float('nan'), 0.0, 0.0])
+    cmd = gate.check(robot.joint_names, effort=[0.0, 1.0, 0.0, 0.0])
+    assert gate.rejected == 1 and not backend.written
+    assert gate.apply(cmd) is None and gate.ignored == 1 and gate.last_ignored is cmd
+    backend.state = BridgeState.ENABLED
+    assert gate.apply(cmd) is cmd and backend.written == [cmd] and gate.accepted == 1

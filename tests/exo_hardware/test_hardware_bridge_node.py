@@ -67,8 +67,11 @@ def test_disabled_start_enable_effort_moves_watchdog_holds_sigterm_exits_clean(r
                              for s in statuses(diags, 'hardware_bridge: bridge')), 30,
                  'diagnostics saying DISABLED')
 
-    # nothing moves until enable, even with commands streaming
-    zero = Streamer(ros, topics.JOINT_COMMAND, REHAB4.joint_names, effort=[0.0] * 4)
+    # nothing moves until enable, even with commands streaming; 90 % of the gravity torque
+    # lets the arm sink slowly (zero torque would free-fall it past the velocity limit, which
+    # the supervisor stops: test_supervisor_node)
+    sag = 0.9 * REHAB4.gravity_torque(np.array(RAISED))
+    zero = Streamer(ros, topics.JOINT_COMMAND, REHAB4.joint_names, effort=sag)
     zero.active = True
     n0 = len(states)
     ros.wait_for(lambda: len(states) >= n0 + 25 and zero.sent > 20, 30, 'disabled samples')
@@ -76,9 +79,9 @@ def test_disabled_start_enable_effort_moves_watchdog_holds_sigterm_exits_clean(r
 
     resp = trigger(ros, topics.SRV_ENABLE)
     assert resp.success, resp.message
-    # zero torque: gravity drops the arm
+    # too little torque: gravity lowers the arm
     ros.wait_for(lambda: np.linalg.norm(positions(states) - RAISED) > 0.1, 30,
-                 'the arm to fall under zero torque')
+                 'the arm to sink under 90 % of the gravity torque')
     ros.wait_for(lambda: any(int(s.values.get('accepted', 0)) > 0
                              for s in statuses(diags, 'hardware_bridge: command')), 30,
                  'accepted commands')
@@ -248,3 +251,64 @@ def test_can_mode_position_drives_start_at_initial_positions_and_take_feed_forwa
     proc.send_signal(signal.SIGTERM)
     proc.expect_exit = True
     assert proc.proc.wait(30) == 0, proc.log()
+
+
+class StampedStreamer(Streamer):
+    """A Streamer whose messages carry the test node's ROS time as header stamp."""
+
+    def __init__(self, ros, *args, **kwargs):
+        self.ros = ros
+        super().__init__(ros, *args, **kwargs)
+
+    def _tick(self):
+        if self.active:
+            msg = JointState(name=self.names)
+            now = self.ros.node.get_clock().now().nanoseconds
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(now, 1_000_000_000)
+            for k, v in self.fields.items():
+                setattr(msg, k, [float(x) for x in v])
+            self.pub.publish(msg)
+            self.sent += 1
+
+
+def test_deadline_hold_apply_delay_and_supervisor_diagnostics(ros):
+    proc, states, diags = start_bridge(ros, rate_hz=100.0, command_timeout=2.0,
+                                       command_deadline=0.05)
+    ros.wait_for(lambda: 'realtime:' in proc.log(), 30, 'the realtime log line')
+    assert 'realtime: SCHED_FIFO 50 on' in proc.log() or '[WARN]' in proc.log()
+    sup = ros.wait_for(lambda: next(iter(statuses(diags, 'hardware_bridge: supervisor')), None),
+                       30, 'the supervisor status')
+    assert sup.level == Level.OK and sup.values['latched'] == 'false'
+    assert sup.values['velocity_max_rad_s'] == '3,3,3,3'
+    assert sup.values['position_margin_rad'] == '0.02'
+    g = REHAB4.gravity_torque(np.array(RAISED))
+    push = StampedStreamer(ros, topics.JOINT_COMMAND, REHAB4.joint_names, period_s=0.01,
+                           effort=g)
+    push.active = True
+    ros.wait_for(lambda: push.sent > 5, 30, 'commands streaming')
+    assert trigger(ros, topics.SRV_ENABLE).success
+    cmd = ros.wait_for(lambda: next((s for s in statuses(diags, 'hardware_bridge: command')
+                                     if 'apply_delay_p99_ms' in s.values
+                                     and int(s.values['accepted']) > 50), None), 30,
+                       'apply delay figures')
+    median, p99 = float(cmd.values['apply_delay_median_ms']), \
+        float(cmd.values['apply_delay_p99_ms'])
+    assert 0.0 <= median <= p99 < 1000.0
+    assert 5.0 < float(cmd.values['state_publish_period_ms']) < 50.0     # 100 Hz nominal
+    # the stream pauses for longer than the deadline, shorter than command_timeout: the
+    # bridge holds the arm itself, then fresh commands resume effort control
+    missed0 = int(cmd.values['missed_deadlines'])
+    push.active = False
+    ros.wait_for(lambda: any(s.values.get('holding') == 'position'
+                             for s in statuses(diags, 'hardware_bridge: command')), 30,
+                 'the bridge holding the arm')
+    n = len(states)
+    ros.wait_for(lambda: len(states) >= n + 40, 30, 'samples while holding')
+    assert np.abs(np.array([m.position for m in states[n:]]) - RAISED).max() < 0.05
+    push.active = True
+    ros.wait_for(lambda: any(s.values.get('holding') == 'no' and
+                             int(s.values['missed_deadlines']) > missed0
+                             for s in statuses(diags, 'hardware_bridge: command')[-3:]), 30,
+                 'effort control resumed')
+    assert not any(s.level == Level.WARN for s in statuses(diags, 'hardware_bridge: watchdog'))
+    push.active = False

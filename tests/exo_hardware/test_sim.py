@@ -292,3 +292,43 @@ def test_enable_takes_over_gravity_without_a_sag(rehab4):
         sag = max(sag, np.abs(sim.q - q0).max())
     assert sag < 1e-4
     np.testing.assert_allclose(sim.read().effort, rehab4.gravity_torque(q0), atol=1e-2)
+
+
+def reference_cycle(robot, q, v, tension, dt, config):
+    """One bridge cycle of the sim's scheme written out with the public model API: semi-implicit
+    Euler substeps, implicit viscous and impulsive Coulomb friction with the effective inertia
+    1 / diag(inv(M)) taken at the cycle's start, cable torque J(q0) T held over the cycle."""
+    n_sub = max(1, int(np.ceil(dt * config.physics_hz - 1e-9)))
+    h = dt / n_sub
+    m_eff = 1.0 / np.diag(np.linalg.inv(robot.mass_matrix(q)))
+    tau = robot.cable_jacobian(q) @ np.clip(tension, 0.0, robot.tension_max)
+    visc = 1.0 / (1.0 + h * config.damping / m_eff)
+    dv_c = h * config.coulomb / m_eff
+    for _ in range(n_sub):
+        v = (v + h * robot.forward_dynamics(q, v, tau)) * visc
+        v = np.where(np.abs(v) <= dv_c, 0.0, v - np.sign(v) * dv_c)
+        q = q + h * v
+        lo, hi = q < robot.lower, q > robot.upper
+        q = np.clip(q, robot.lower, robot.upper)
+        v = np.where(lo, np.maximum(v, 0.0), np.where(hi, np.minimum(v, 0.0), v))
+    return q, v
+
+
+def test_cable_sim_matches_the_written_out_scheme_over_a_short_motion(cable4):
+    """The per-cycle terms (cable Jacobian once per cycle, diag(M^-1) by pinocchio's Minverse
+    instead of inverting M) change nothing beyond rounding: q, v within 1e-9 over 0.5 s."""
+    config = SimConfig()
+    q0 = raised_arm(cable4)
+    sim = enabled(cable4, q0, config)
+    q, v = q0.copy(), np.zeros(cable4.nq)
+    sim.poll(0.0)
+    moved = 0.0
+    for k in range(1, 501):
+        tension = 20.0 + 15.0 * np.sin(2 * np.pi * 2.0 * k * 1e-3 + np.arange(6))
+        sim.write(ActuatorCommand(sim.names, effort=tension))
+        sim.poll(k * 1e-3)
+        q, v = reference_cycle(cable4, q, v, tension, 1e-3, config)
+        np.testing.assert_allclose(sim.q, q, atol=1e-9)
+        np.testing.assert_allclose(sim.v, v, atol=1e-9)
+        moved = max(moved, float(np.max(np.abs(q - q0))))
+    assert moved > 0.05

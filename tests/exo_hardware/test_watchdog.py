@@ -61,3 +61,17 @@ def test_checked_every_cycle_it_trips_within_timeout_plus_one_cycle(timeout_s, p
         k += 1
     assert timeout_s < now - fed <= timeout_s + period_s + 1e-12
     assert trip.silence_s == pytest.approx(now - fed)
+
+
+def test_command_deadline_counts_from_the_stamp_else_the_arrival():
+    from exo_hardware.watchdog import CommandDeadline, default_deadline_s
+    assert default_deadline_s(0.01) == pytest.approx(0.05)
+    assert default_deadline_s(0.02) == pytest.approx(0.1)
+    d = CommandDeadline(0.05)
+    born = d.born_ns(stamp_ns=1_000_000_000, arrival_ns=1_020_000_000)
+    assert born == 1_000_000_000
+    assert not d.expired(born, 1_050_000_000) and d.expired(born, 1_050_000_001)
+    assert d.born_ns(0, 7) == 7                              # no stamp: from the arrival
+    assert d.born_ns(5_000_000_000, 1_000_000_000) == 1_000_000_000   # stamp from the future
+    with pytest.raises(ValueError, match='deadline_s'):
+        CommandDeadline(0.0)

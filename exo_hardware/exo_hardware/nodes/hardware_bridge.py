@@ -20,6 +20,17 @@ ignored.
 
 Commands: the first filled field of position, velocity, effort is the interface, the others are
 feed-forward (`exo_hardware.commands`); e.g. EPOS4s in PPM or CSP take position + velocity.
+A valid command is applied by the next bridge cycle (the newest one when several arrived).
+
+Protection of its own (`exo_hardware.supervisor`, docs/bridge_safety.md): every cycle, in sim
+and CAN alike, the supervisor checks the measured state (positions inside the URDF limits
+minus a margin, velocities, efforts or tensions, end-point speed, runaway) and forecasts the
+velocity an effort command would reach before applying it. A breach is a stop of category 1
+(quick stop, then disable once at rest) and latches FAULT with the limit, the joint and the
+value, until reset_fault then enable. An effort or tension command lives `command_deadline`
+from its header stamp (else its arrival): a dead one is never applied, and when the last one
+dies the bridge holds the arm itself until fresh commands come (sim: position hold at the
+measured posture with gravity feed-forward; CST drives: gravity torque; cables: a tension hold).
 `joint_states` / `cable_states` are stamped with the instant of the measurement (CAN: when the
 TPDOs arrived), not of the publish.
 """
@@ -51,15 +62,29 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from exo_hardware.backend import ActuatorCommand, Backend, BridgeState
+from exo_hardware.backend import ActuatorCommand, ActuatorSample, Backend, BridgeState
 from exo_hardware.commands import CommandGate, CommandValidator, cable_limits, joint_limits
 from exo_hardware.errors import CommandError, ConfigError, HardwareError
-from exo_hardware.watchdog import CommandWatchdog
+from exo_hardware.supervisor import Breach, StopCategory1, Supervisor, SupervisorConfig, \
+    cable_hold_tensions, supervisor_limits
+from exo_hardware.watchdog import CommandDeadline, CommandWatchdog, default_deadline_s
 
 PACKAGE = 'exo_hardware'
 _REJECTION_SHOWN_S = 2.0
 _MIN_DIAG_GAP_S = 0.05
 _MAX_SAMPLE_AGE_S = 0.5
+_COMMAND_STATUS_MAX_GAP_S = 1.0
+_CABLE_HOLD_HZ = 2.0            # bandwidth of the bridge's own cable tension hold
+_CABLE_PRETENSION = 0.1         # of tension_max, around which the hold's tensions are sought
+
+
+@dataclasses.dataclass(frozen=True)
+class _Pending:
+    """A valid command waiting for the cycle that applies it."""
+
+    cmd: ActuatorCommand
+    born_ns: int
+    stamp_ns: int
 
 
 def config_dir() -> Path:
@@ -124,6 +149,23 @@ PARAMETERS = {
     'sim.profile_acceleration': (10.0, 'sim: acceleration limit [rad/s^2] of the servo reference '
                                        '(also the quick-stop deceleration)'),
     'diagnostics_period': (1.0, 'period [s] of the diagnostics summary'),
+    'command_deadline': (0.0, 'lifetime [s] of an effort or tension command from its header '
+                              'stamp (else its arrival); then the bridge holds the arm itself. '
+                              '0 = max(5 bridge periods, 0.05 s)'),
+    'realtime_priority': (50, 'SCHED_FIFO priority of every thread (1..99), memory locked; '
+                              '0 = off. Not permitted -> WARN and normal scheduling'),
+    'supervisor.position_margin_rad': (0.02, 'margin [rad] inside the URDF position limits; '
+                                             'motion into it trips'),
+    'supervisor.velocity_factor': (1.0, '|velocity| limit = URDF velocity limit times this'),
+    'supervisor.end_point_speed_max_m_s': (0.0, 'end-point speed cap [m/s]; 0 = off'),
+    'supervisor.reduced_speed': (False, 'cap the end-point speed at 0.25 m/s '
+                                        '(ISO 10218-1 reduced speed, T1)'),
+    'supervisor.runaway_cycles': (5, 'cycles at >= 95 % of the effort limit with growing '
+                                     '|velocity| that trip'),
+    'supervisor.forecast_cycles': (2, 'horizon of the velocity forecast under an effort '
+                                      'command before it is applied, in bridge cycles; 0 = off'),
+    'supervisor.stop_timeout_s': (1.0, 'stop category 1: disable at rest, or this long [s] '
+                                       'after the quick stop at the latest'),
 }
 
 
@@ -155,6 +197,33 @@ class HardwareBridge(Node):
                               f'nor the cables of {self.robot.name}')
         self.gate = CommandGate(CommandValidator(limits, self.backend.interfaces), self.backend)
         self.watchdog = CommandWatchdog(p['command_timeout'])
+        self._period_s = 1.0 / p['rate_hz']
+        self.deadline = CommandDeadline(p['command_deadline'] or
+                                        default_deadline_s(self._period_s))
+        sup = SupervisorConfig(
+            position_margin_rad=p['supervisor.position_margin_rad'],
+            velocity_factor=p['supervisor.velocity_factor'],
+            end_point_speed_max_m_s=p['supervisor.end_point_speed_max_m_s'],
+            reduced_speed=bool(p['supervisor.reduced_speed']),
+            runaway_cycles=int(p['supervisor.runaway_cycles']),
+            forecast_s=int(p['supervisor.forecast_cycles']) * self._period_s,
+            stop_timeout_s=p['supervisor.stop_timeout_s'])
+        self.supervisor = Supervisor(supervisor_limits(self.robot, sup), sup, self.robot)
+        self._stop = StopCategory1(sup)
+        self._latched: Optional[dict] = None
+        self._supervisor_trips = 0
+        self._last_breach: Optional[dict] = None
+        self._pending: Optional[_Pending] = None
+        self._joints: Optional[ActuatorSample] = None
+        self._effort_born_ns: Optional[int] = None
+        self._hold: Optional[str] = None
+        self._hold_q: Optional[np.ndarray] = None
+        self._holds = 0
+        self._superseded = 0
+        self._ignored_born_ns: Optional[int] = None
+        self._apply_delays_s: collections.deque = collections.deque(maxlen=200)
+        self._publish_times_s: collections.deque = collections.deque(maxlen=201)
+        self._last_command_status_s = -math.inf
         self.backend.open()
 
         self._pub_joints = self.create_publisher(JointState, topics.JOINT_STATES, qos.STATE)
@@ -186,8 +255,7 @@ class HardwareBridge(Node):
         self._window_cycles = 0
         self._achieved_hz = 0.0
         self._last_cycle_s: Optional[float] = None
-        self._last_state = self.backend.state
-        self._period_s = 1.0 / p['rate_hz']
+        self._last_state = self.state
         self.create_timer(self._period_s, self._cycle)
         self.get_logger().info(
             f'hardware_bridge up: robot={self.robot.name} mode={p["mode"]} '
@@ -234,6 +302,18 @@ class HardwareBridge(Node):
         for key in ('rate_hz', 'command_timeout', 'diagnostics_period'):
             if not (isinstance(p[key], (int, float)) and math.isfinite(p[key]) and p[key] > 0):
                 raise ConfigError(f'{key}={p[key]!r} must be a finite number > 0')
+        deadline = p['command_deadline']
+        if not (math.isfinite(deadline) and (deadline == 0 or deadline >= 1.0 / p['rate_hz'])):
+            raise ConfigError(f'command_deadline={deadline!r} s must be 0 (auto) or at least '
+                              f'one cycle (1/rate_hz = {1.0 / p["rate_hz"]:.4g} s)')
+        prio = p['realtime_priority']
+        if isinstance(prio, bool) or not isinstance(prio, int) or not 0 <= prio <= 99:
+            raise ConfigError(f'realtime_priority={prio!r} must be an integer in 0..99 (0 = off)')
+        for key, low in (('supervisor.runaway_cycles', 1), ('supervisor.forecast_cycles', 0)):
+            cycles = p[key]
+            if isinstance(cycles, bool) or not isinstance(cycles, int) or \
+                    not low <= cycles <= 1000:
+                raise ConfigError(f'{key}={cycles!r} must be an integer in [{low}, 1000]')
         if p['rate_hz'] > 2000:
             raise ConfigError(f"rate_hz={p['rate_hz']} must be <= 2000")
         if p['command_timeout'] < 1.0 / p['rate_hz']:
@@ -329,24 +409,38 @@ class HardwareBridge(Node):
         return dynamics
 
     # -- commands ----------------------------------------------------------------------------
+    @property
+    def state(self) -> BridgeState:
+        """The state the bridge reports: FAULT while the supervisor latch holds, else the
+        backend's."""
+        return BridgeState.FAULT if self._latched is not None else self.backend.state
+
     def _on_command(self, msg: JointState) -> None:
         now = time.monotonic()
-        sent_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        if sent_ns:
-            self._command_ages_s.append((self.get_clock().now().nanoseconds - sent_ns) * 1e-9)
+        now_ns = self.get_clock().now().nanoseconds
+        stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        if stamp_ns:
+            self._command_ages_s.append((now_ns - stamp_ns) * 1e-9)
         try:
-            cmd = self.gate.submit(msg.name, msg.position, msg.velocity, msg.effort)
+            cmd = self.gate.check(msg.name, msg.position, msg.velocity, msg.effort)
         except CommandError as err:
             self._reject(err, now)
             return
-        except HardwareError as err:
-            self._event(Status(self._diag_name('backend'), Level.ERROR, f'write failed: {err}'))
-            self.get_logger().error(f'backend write failed: {err}', throttle_duration_sec=1.0)
+        born_ns = CommandDeadline.born_ns(stamp_ns, now_ns)
+        if cmd.interface == 'effort' and self.deadline.expired(born_ns, now_ns):
+            self.deadline.stale += 1
+            self.get_logger().warn(
+                f'stale {self._cmd_topic}: stamped {(now_ns - stamp_ns) * 1e-9:.3f} s ago, '
+                f'command_deadline {self.deadline.deadline_s:g} s: never applied',
+                throttle_duration_sec=1.0)
             return
-        if cmd is None:
-            self._ignored_s = now
+        if self.backend.state is not BridgeState.ENABLED or self._latched is not None:
+            self.gate.apply(cmd)            # counted as ignored, kept for right after enable
+            self._ignored_s, self._ignored_born_ns = now, born_ns
             return
-        self._last_cmd = cmd
+        if self._pending is not None:
+            self._superseded += 1
+        self._pending = _Pending(cmd, born_ns, stamp_ns)
         self.watchdog.feed(now, cmd.interface)
 
     def _reject(self, err: CommandError, now: float) -> None:
@@ -355,29 +449,51 @@ class HardwareBridge(Node):
         self._event(self._command_status(now))
 
     def _command_status(self, now: float) -> Status:
+        self._last_command_status_s = now
         g = self.gate
         values = {'topic': self._cmd_topic, 'accepted': g.accepted, 'rejected': g.rejected,
-                  'ignored_not_enabled': g.ignored}
+                  'ignored_not_enabled': g.ignored,
+                  'command_deadline_s': f'{self.deadline.deadline_s:g}',
+                  'stale_commands': self.deadline.stale,
+                  'missed_deadlines': self.deadline.missed,
+                  'superseded': self._superseded,
+                  'holding': self._hold or 'no'}
         if self._command_ages_s:     # header stamp -> callback, last 200 commands
             ages = np.asarray(self._command_ages_s) * 1e3
             values.update(age_median_ms=f'{np.median(ages):.1f}', age_max_ms=f'{ages.max():.1f}')
+        if self._apply_delays_s:     # header stamp -> the cycle that applied it, last 200
+            delays = np.asarray(self._apply_delays_s) * 1e3
+            values.update(apply_delay_median_ms=f'{np.median(delays):.2f}',
+                          apply_delay_p99_ms=f'{np.percentile(delays, 99):.2f}')
+        if len(self._publish_times_s) >= 2:
+            values['state_publish_period_ms'] = \
+                f'{np.median(np.diff(np.asarray(self._publish_times_s))) * 1e3:.2f}'
         if self._last_rejection is not None:
             t, err = self._last_rejection
             values.update(field=err.field, bound=err.bound or '', problem=err.problem)
             if now - t <= _REJECTION_SHOWN_S:
                 return Status(self._diag_name('command'), Level.ERROR,
                               f'rejected: {err}', values=values)
+        if self._hold is not None:
+            return Status(self._diag_name('command'), Level.WARN,
+                          f'holding ({self._hold}): the last effort command is older than '
+                          f'command_deadline {self.deadline.deadline_s:g} s', values=values)
         return Status(self._diag_name('command'), Level.OK,
                       f'{g.accepted} accepted, {g.rejected} rejected', values=values)
 
     # -- cycle -------------------------------------------------------------------------------
     def _cycle(self) -> None:
         now = time.monotonic()
+        now_ns = self.get_clock().now().nanoseconds
         if self._last_cycle_s is not None and now - self._last_cycle_s > 1.5 * self._period_s:
             self._late_cycles += 1
         self._last_cycle_s = now
         self._cycles += 1
         self._window_cycles += 1
+        if self.state is BridgeState.ENABLED:
+            # before poll: the sim integrates up to now with what this cycle applies (as a
+            # drive takes its set-point at the SYNC); the forecast starts from the last sample
+            self._apply_commands(now, now_ns, self._joints)
         try:
             polled = list(self.backend.poll(now))
         except HardwareError as err:
@@ -391,26 +507,220 @@ class HardwareBridge(Node):
             if st.level >= Level.WARN and (prev is None or (prev.level, prev.message)
                                            != (st.level, st.message)):
                 self._event(st)        # faults, EMCY, lost drives: published at once
-        state = self.backend.state
+        joints = self._measured_joints()
+        cables = self.backend.read() if self.cable_driven else None
+        self._joints = joints
+        self._supervise(now, joints, cables)
+        state = self.state
         if state is not self._last_state:
             self.get_logger().info(f'state {self._last_state.name} -> {state.name}')
             if state is not BridgeState.ENABLED:
                 self.watchdog.disarm()
+                self._pending, self._effort_born_ns, self._hold = None, None, None
             self._last_state = state
             self._event(self._bridge_status(now))
         if state is BridgeState.ENABLED:
             trip = self.watchdog.check(now)
             if trip is not None:
-                self._hold(trip, now)
-        self._publish_states()
+                self._watchdog_hold(trip, now)
+        self._publish_states(joints, cables)
         if now - self._last_diag_s >= self._params['diagnostics_period']:
             span = now - self._window_start_s
             self._achieved_hz = self._window_cycles / span if span > 0 else 0.0
             self._window_start_s, self._window_cycles = now, 0
             self._publish_diagnostics(now, self._all_statuses(now))
+        elif now - self._last_command_status_s >= _COMMAND_STATUS_MAX_GAP_S:
+            self._publish_diagnostics(now, [self._command_status(now)], periodic=False)
 
-    def _hold(self, trip, now: float) -> None:
+    def _measured_joints(self) -> Optional[ActuatorSample]:
+        joints = self.backend.read_joints()
+        if joints is not None and tuple(joints.names) != tuple(self.robot.joint_names):
+            joints = None
+        if joints is None and self._emulated_arm_sim is not None:
+            joints = self._emulated_arm_sim.read_joints()   # emulate: the coupled arm's joints
+        return joints
+
+    # -- supervisor --------------------------------------------------------------------------
+    def _supervise(self, now: float, joints: Optional[ActuatorSample],
+                   cables: Optional[ActuatorSample]) -> None:
+        backend_state = self.backend.state
+        if self._stop.active:
+            velocity = joints.velocity if joints is not None else None
+            if self._stop.step(now, velocity) or backend_state not in (
+                    BridgeState.ENABLED, BridgeState.QUICK_STOP):
+                self._disable_after_stop(now)
+            return
+        if self._latched is not None:
+            return
+        if backend_state not in (BridgeState.ENABLED, BridgeState.QUICK_STOP):
+            self.supervisor.rearm(joints)      # unpowered: follow the posture, nothing to stop
+            return
+        breach = self.supervisor.check(joints, cables)
+        if breach is not None:
+            self._trip(breach, now)
+
+    def _trip(self, breach: Breach, now: float) -> None:
+        """Stop category 1 for `breach`: quick stop now, disable once at rest; latch FAULT."""
+        self._supervisor_trips += 1
+        self._latched = {'message': breach.message, 'limit': breach.limit,
+                         'joint': breach.joint, 'value': f'{breach.value:.4g}',
+                         'bound': f'{breach.bound:.4g}', 'breach_cycle': self._cycles,
+                         'since_s': now}
+        self._pending, self._effort_born_ns, self._hold = None, None, None
+        self.watchdog.disarm()
+        self.get_logger().error(f'supervisor: {breach.message}: stop category 1 (quick stop, '
+                                'then disable); FAULT latched until reset_fault')
+        try:
+            if self.backend.state is BridgeState.ENABLED:
+                self.backend.quick_stop()
+            self._latched['quick_stop_cycle'] = self._cycles
+            self._stop.begin(now)
+        except HardwareError as err:
+            self.get_logger().error(f'supervisor quick stop failed: {err}; disabling')
+            self._disable_after_stop(now)
+        self._last_breach = dict(self._latched)
+        self._event(self._supervisor_status(now))
+        self._event(self._bridge_status(now))
+
+    def _disable_after_stop(self, now: float) -> None:
+        self._stop.active = False
+        try:
+            self.backend.disable()
+        except HardwareError as err:
+            self.get_logger().error(f'supervisor disable failed: {err}')
+        if self._latched is not None:
+            self._latched['disabled_cycle'] = self._cycles
+            self._latched['stop_duration_s'] = f'{now - self._latched["since_s"]:.3f}'
+            self._last_breach = dict(self._latched)
+        self.get_logger().warn(f'supervisor: axes disabled after the quick stop '
+                               f'({now - self._latched["since_s"]:.3f} s); state FAULT: '
+                               'reset_fault, then enable' if self._latched else
+                               'supervisor: axes disabled')
+        self._event(self._supervisor_status(now))
+
+    def _supervisor_status(self, now: float) -> Status:
+        values = dict(self.supervisor.summary())
+        values.update(latched=str(self._latched is not None).lower(),
+                      trips=self._supervisor_trips,
+                      stopping=str(self._stop.active).lower())
+        if self._last_breach is not None:
+            for key, value in self._last_breach.items():
+                if key != 'since_s':
+                    values[f'last_{key}' if key != 'message' else 'last_breach'] = value
+        if self._latched is not None:
+            return Status(self._diag_name('supervisor'), Level.ERROR,
+                          f'FAULT latched: {self._latched["message"]}', values=values)
+        return Status(self._diag_name('supervisor'), Level.OK, 'watching', values=values)
+
+    # -- applying commands, holding ------------------------------------------------------------
+    def _apply_commands(self, now: float, now_ns: int, joints: Optional[ActuatorSample]) -> None:
+        """Apply the newest live command; hold the arm when the last effort command died."""
+        pending, self._pending = self._pending, None
+        if pending is not None and pending.cmd.interface == 'effort' and \
+                self.deadline.expired(pending.born_ns, now_ns):
+            self.deadline.stale += 1
+            pending = None
+        if pending is not None:
+            cmd = pending.cmd
+            if cmd.interface == 'effort':
+                tau = self._joint_torque(cmd.effort, joints)
+                breach = self.supervisor.forecast(joints, tau) if tau is not None else None
+                if breach is not None:
+                    self._trip(breach, now)
+                    return
+            try:
+                applied = self.gate.apply(cmd)
+            except HardwareError as err:
+                self._event(Status(self._diag_name('backend'), Level.ERROR,
+                                   f'write failed: {err}'))
+                self.get_logger().error(f'backend write failed: {err}',
+                                        throttle_duration_sec=1.0)
+                return
+            if applied is None:
+                return
+            self._last_cmd = cmd
+            if pending.stamp_ns:
+                self._apply_delays_s.append((now_ns - pending.stamp_ns) * 1e-9)
+            self._effort_born_ns = pending.born_ns if cmd.interface == 'effort' else None
+            if self._hold is not None:
+                self._hold = None
+                self._event(self._command_status(now))
+            return
+        if self._hold is None and self._effort_born_ns is not None and \
+                self.deadline.expired(self._effort_born_ns, now_ns):
+            self.deadline.missed += 1
+            self._start_hold(joints)
+            self.get_logger().warn(
+                f'command deadline: the last effort command is '
+                f'{(now_ns - self._effort_born_ns) * 1e-9:.3f} s old (command_deadline '
+                f'{self.deadline.deadline_s:g} s): holding ({self._hold}) until fresh commands; '
+                f'{self.deadline.missed} missed so far', throttle_duration_sec=1.0)
+            self._event(self._command_status(now))
+        elif self._hold in ('gravity', 'tension'):
+            self._write_hold(joints)
+
+    def _joint_torque(self, effort: np.ndarray, joints: Optional[ActuatorSample]
+                      ) -> Optional[np.ndarray]:
+        if not self.cable_driven:
+            return np.asarray(effort, dtype=float)
+        if joints is None:
+            return None
+        return self.robot.cable_jacobian(joints.position) @ np.asarray(effort, dtype=float)
+
+    def _start_hold(self, joints: Optional[ActuatorSample]) -> None:
+        """The last effort command died: hold the arm with what the backend can do."""
+        self._holds += 1
+        if joints is None:
+            self._hold = 'quick stop'
+            self.get_logger().warn('command deadline: no joint measurement to hold on; '
+                                   'quick stop')
+            try:
+                self.backend.quick_stop()
+            except HardwareError as err:
+                self.get_logger().error(f'quick stop failed: {err}')
+            return
+        lim = self.gate.validator.limits
+        self._hold_q = np.clip(np.asarray(joints.position, dtype=float),
+                               np.asarray(self.robot.lower), np.asarray(self.robot.upper))
+        if self.cable_driven:
+            self._hold = 'tension'
+        elif 'position' in self.backend.interfaces:
+            self._hold = 'position'
+            g = np.clip(self.robot.gravity_torque(self._hold_q), lim.effort_min, lim.effort_max)
+            self._write(ActuatorCommand(names=lim.names, position=self._hold_q, effort=g))
+            return
+        else:
+            self._hold = 'gravity'
+        self._write_hold(joints)
+
+    def _write_hold(self, joints: Optional[ActuatorSample]) -> None:
+        if joints is None:
+            return
+        q = np.clip(np.asarray(joints.position, dtype=float), np.asarray(self.robot.lower),
+                    np.asarray(self.robot.upper))
+        lim = self.gate.validator.limits
+        if self._hold == 'gravity':
+            effort = self.robot.gravity_torque(q)
+        else:
+            effort = cable_hold_tensions(self.robot, q, np.asarray(joints.velocity, dtype=float),
+                                         self._hold_q)
+        effort = np.clip(effort, lim.effort_min, lim.effort_max)
+        self._write(ActuatorCommand(names=lim.names, effort=effort))
+
+    def _write(self, cmd: ActuatorCommand) -> None:
+        try:
+            self.backend.write(cmd)
+        except HardwareError as err:
+            self.get_logger().error(f'hold write failed: {err}; quick stop',
+                                    throttle_duration_sec=1.0)
+            try:
+                self.backend.quick_stop()
+            except HardwareError as err2:
+                self.get_logger().error(f'quick stop failed: {err2}')
+
+    def _watchdog_hold(self, trip, now: float) -> None:
         last = self._last_cmd
+        self._hold = None
         try:
             if trip.interface == 'position' and last is not None:
                 self.backend.write(ActuatorCommand(names=last.names, position=last.position))
@@ -448,17 +758,22 @@ class HardwareBridge(Node):
                       'armed' if self.watchdog.armed else 'waiting for a command', values=values)
 
     def _bridge_status(self, now: float) -> Status:
-        state = self.backend.state
+        state = self.state
         level = {BridgeState.ENABLED: Level.OK, BridgeState.DISABLED: Level.OK,
                  BridgeState.QUICK_STOP: Level.WARN, BridgeState.FAULT: Level.ERROR}[state]
         values = {'state': state.name, 'mode': self._params['mode'], 'robot': self.robot.name,
                   'rate_hz': f"{self._params['rate_hz']:g}",
                   'achieved_hz': f'{self._achieved_hz:.2f}', 'cycles': self._cycles,
-                  'late_cycles': self._late_cycles}
-        return Status(self._diag_name('bridge'), level, state.name.lower(), values=values)
+                  'late_cycles': self._late_cycles, 'backend_state': self.backend.state.name}
+        text = state.name.lower()
+        if self._latched is not None:
+            values['supervisor'] = self._latched['message']
+            text = f'fault (supervisor): {self._latched["message"]}'
+        return Status(self._diag_name('bridge'), level, text, values=values)
 
     def _all_statuses(self, now: float) -> list:
-        return [self._bridge_status(now), self._command_status(now),
+        return [self._bridge_status(now), self._supervisor_status(now),
+                self._command_status(now),
                 self._watchdog_status(now)] + list(self._backend_statuses.values())
 
     def _event(self, status: Status) -> None:
@@ -481,9 +796,11 @@ class HardwareBridge(Node):
         except Exception as err:  # diagnostics must never stop the bridge
             self.get_logger().error(f'diagnostics: {err}', throttle_duration_sec=5.0)
 
-    def _publish_states(self) -> None:
+    def _publish_states(self, joints: Optional[ActuatorSample],
+                        cables: Optional[ActuatorSample]) -> None:
         now_ns = self.get_clock().now().nanoseconds
         now_s = time.monotonic()
+        self._publish_times_s.append(now_s)
 
         def stamp(sample) -> int:
             # the instant of the measurement (CAN: the TPDOs' arrival), not of this publish:
@@ -491,17 +808,11 @@ class HardwareBridge(Node):
             age_s = now_s - sample.stamp_s
             return now_ns - int(age_s * 1e9) if 0.0 <= age_s <= _MAX_SAMPLE_AGE_S else now_ns
 
-        joints = self.backend.read_joints()
-        if joints is not None and tuple(joints.names) != tuple(self.robot.joint_names):
-            joints = None
-        if joints is None and self._emulated_arm_sim is not None:
-            joints = self._emulated_arm_sim.read_joints()   # emulate: the coupled arm's joints
         if joints is not None:
             self._pub_joints.publish(arrays_to_joint_state(
                 joints.names, joints.position, joints.velocity, joints.effort,
                 stamp_ns=stamp(joints)))
-        if self._pub_cables is not None:
-            cables = self.backend.read()
+        if self._pub_cables is not None and cables is not None:
             self._pub_cables.publish(arrays_to_joint_state(
                 cables.names, cables.position, cables.velocity, cables.effort,
                 stamp_ns=stamp(cables)))
@@ -525,15 +836,18 @@ class HardwareBridge(Node):
             self.get_logger().info(response.message)
         self.watchdog.disarm()
         self._last_cmd = None
+        self._pending, self._effort_born_ns, self._hold = None, None, None
         self._event(self._bridge_status(time.monotonic()))
         return response
 
     def _srv_enable(self, request, response):
-        if self.backend.state is BridgeState.FAULT:
+        if self.state is BridgeState.FAULT:
             response.success = False
-            response.message = 'state FAULT: call reset_fault first, then enable'
+            why = f' ({self._latched["message"]})' if self._latched is not None else ''
+            response.message = f'state FAULT{why}: call reset_fault first, then enable'
             self.get_logger().warn(response.message)
             return response
+        self.supervisor.rearm(self._measured_joints())
         response = self._transition('enable', self.backend.enable, response)
         self._apply_fresh_command()
         return response
@@ -552,12 +866,24 @@ class HardwareBridge(Node):
             return
         if self.backend.state is not BridgeState.ENABLED:
             return
+        born_ns = self._ignored_born_ns
+        if cmd.interface == 'effort':
+            if born_ns is None or self.deadline.expired(born_ns,
+                                                        self.get_clock().now().nanoseconds):
+                return
+            joints = self._measured_joints()
+            tau = self._joint_torque(cmd.effort, joints)
+            breach = self.supervisor.forecast(joints, tau) if tau is not None else None
+            if breach is not None:
+                self._trip(breach, now)
+                return
         try:
             self.backend.write(cmd)
         except HardwareError as err:
             self.get_logger().error(f'applying the streaming command after enable: {err}')
             return
         self._last_cmd = cmd
+        self._effort_born_ns = born_ns if cmd.interface == 'effort' else None
         self.watchdog.feed(t, cmd.interface)
 
     def _srv_disable(self, request, response):
@@ -567,7 +893,23 @@ class HardwareBridge(Node):
         return self._transition('quick_stop', self.backend.quick_stop, response)
 
     def _srv_reset_fault(self, request, response):
-        return self._transition('reset_fault', self.backend.reset_fault, response)
+        if self._stop.active:
+            response.success = False
+            response.message = ('reset_fault refused: the supervisor stop is still under way '
+                                '(quick stop, then disable); call it again in a moment')
+            self.get_logger().warn(response.message)
+            return response
+        latched = self._latched
+        response = self._transition('reset_fault', self.backend.reset_fault, response)
+        if response.success and latched is not None:
+            self._latched = None
+            self.supervisor.rearm(self._measured_joints())
+            response.message = (f'reset_fault: FAULT (supervisor: {latched["message"]}) -> '
+                                f'{self.state.name}')
+            self.get_logger().info(response.message)
+            self._event(self._supervisor_status(time.monotonic()))
+            self._event(self._bridge_status(time.monotonic()))
+        return response
 
     # -- shutdown ----------------------------------------------------------------------------
     def close(self) -> None:
@@ -611,12 +953,23 @@ class HardwareBridge(Node):
             super().destroy_node()
 
 
+def _apply_realtime(node: HardwareBridge) -> None:
+    """SCHED_FIFO for every thread the built node has (DDS, CAN cycle), logged; WARN if refused."""
+    from exo_msgs_py import realtime
+    text = realtime.apply(int(node._params['realtime_priority']))
+    if text.startswith('WARNING'):
+        node.get_logger().warn(f'realtime: {text}')
+    else:
+        node.get_logger().info(f'realtime: {text}')
+
+
 def main(args=None) -> int:
     ros_init(args)
     node = None
     code = 0
     try:
         node = HardwareBridge()
+        _apply_realtime(node)
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

@@ -1,0 +1,114 @@
+"""Exact tension allocation when the cable Jacobian has a 2-D nullspace (paper 002, Eqs. 3-5).
+
+With T = T_p + N a (N (m, 2) orthonormal, a in R^2), the bounds t_min <= T <= t_max cut a
+bounded convex polygon out of the a-plane (2m half-planes). Then
+
+- min ||T||^2 = ||T_p + N a||^2 is a 2-D QP: its optimum is the unconstrained minimiser
+  a_u = -N^T T_p when that is inside, else the projection of a_u onto one edge's line, or a
+  vertex; the nearest admissible candidate among those is the optimum;
+- min 1^T T is a 2-D LP: its optimum is at a vertex (the polygon is bounded).
+
+Both are solved by enumerating every candidate at once with numpy (the 4 C(m, 2) pairwise
+line intersections and the 2m edge projections, each checked against all bounds): for m = 6
+about 70 candidates, a few dozen microseconds, exact to rounding. A general QP/LP solver
+(OSQP, HiGHS) spends more time in its set-up and iterations than this enumeration takes, which
+is why it is written here; it stays the cross-check in the tests.
+"""
+from __future__ import annotations
+
+from functools import lru_cache
+from typing import Optional
+
+import numpy as np
+
+__all__ = ['feasible_tol', 'min_norm_2d', 'min_sum_2d', 'vertices_2d']
+
+_PARALLEL = 1e-12      # |det| of two line normals (unit-bounded rows of N) below this: parallel
+_REL_TOL = 1e-10       # bound tolerance relative to max(1 N, |t_max|)
+
+
+def feasible_tol(t_max: np.ndarray) -> float:
+    """Bound tolerance [N] used to accept a candidate (relative to the largest bound)."""
+    return _REL_TOL * max(1.0, float(np.max(np.abs(t_max))))
+
+
+@lru_cache(maxsize=8)
+def _pairs(m: int):
+    """Index arrays over the 4 C(m, 2) intersections of bound lines of two different cables:
+    cable rows (ri, rj) and, into concatenate([lo, hi]), the bound of each line (li, lj)."""
+    i, j = np.triu_indices(m, 1)
+    ri, rj = np.repeat(i, 4), np.repeat(j, 4)
+    li = ri + m * np.tile([0, 0, 1, 1], i.size)
+    lj = rj + m * np.tile([0, 1, 0, 1], i.size)
+    return ri, rj, li, lj
+
+
+def vertices_2d(t_p: np.ndarray, null_basis: np.ndarray, t_min: np.ndarray,
+                t_max: np.ndarray, tol: float) -> np.ndarray:
+    """Tensions (K, m) [N] at the admissible vertices of the polygon; K = 0 when it is empty."""
+    tensions, ok = _vertex_candidates(t_p, null_basis, t_min, t_max, tol)
+    return tensions[:, ok].T
+
+
+def _vertex_params(t_p, null_basis, t_min, t_max):
+    """Parameters a (2, 4P) of all pairwise intersections of bound lines of two cables
+    (Cramer's rule) and which are regular (the two lines are not parallel)."""
+    ri, rj, li, lj = _pairs(t_p.shape[0])
+    ni, nj = null_basis[ri], null_basis[rj]                            # (4P, 2)
+    det = ni[:, 0] * nj[:, 1] - ni[:, 1] * nj[:, 0]
+    regular = np.abs(det) > _PARALLEL
+    bounds = np.concatenate([t_min - t_p, t_max - t_p])
+    bi, bj = bounds[li], bounds[lj]
+    inv_det = 1.0 / np.where(regular, det, 1.0)
+    a = np.empty((2, ri.size))
+    a[0] = (bi * nj[:, 1] - bj * ni[:, 1]) * inv_det
+    a[1] = (bj * ni[:, 0] - bi * nj[:, 0]) * inv_det
+    return a, regular
+
+
+def _vertex_candidates(t_p, null_basis, t_min, t_max, tol):
+    """All pairwise intersections of the 2m bound lines: tensions (m, 4P) and admissibility."""
+    a, regular = _vertex_params(t_p, null_basis, t_min, t_max)
+    tensions = t_p[:, None] + null_basis @ a
+    return tensions, regular & _inside(tensions, t_min, t_max, tol)
+
+
+def _inside(tensions: np.ndarray, t_min: np.ndarray, t_max: np.ndarray, tol: float) -> np.ndarray:
+    """Columns of tensions (m, K) within the bounds up to tol."""
+    return ((tensions >= t_min[:, None] - tol) & (tensions <= t_max[:, None] + tol)).all(axis=0)
+
+
+def min_norm_2d(t_p: np.ndarray, null_basis: np.ndarray, t_min: np.ndarray, t_max: np.ndarray,
+                tol: float) -> Optional[np.ndarray]:
+    """argmin ||T||^2 over T = t_p + N a within the bounds, N (m, 2) orthonormal; None if empty."""
+    a_u = -(null_basis.T @ t_p)
+    t_u = t_p + null_basis @ a_u
+    if (t_u >= t_min - tol).all() and (t_u <= t_max + tol).all():
+        return t_u
+    m = t_p.shape[0]
+    # ||T||^2 = ||t_u||^2 + ||a - a_u||^2. Edge candidates: a_u projected onto the 2m lines
+    # N_i a = bound_i - t_p,i; vertex candidates: the pairwise intersections
+    norm2 = np.einsum('ij,ij->i', null_basis, null_basis)
+    inv_norm2 = 1.0 / np.where(norm2 > _PARALLEL, norm2, np.inf)
+    cand = np.empty((2, 2 * m + 4 * (m * (m - 1) // 2)))
+    step = np.concatenate([(t_min - t_u) * inv_norm2, (t_max - t_u) * inv_norm2])
+    cand[:, :2 * m] = a_u[:, None] + np.tile(null_basis.T, 2) * step
+    cand[:, 2 * m:], regular = _vertex_params(t_p, null_basis, t_min, t_max)
+    tensions = t_p[:, None] + null_basis @ cand
+    ok = _inside(tensions, t_min, t_max, tol)
+    ok[2 * m:] &= regular
+    if not ok.any():
+        return None
+    d = cand - a_u[:, None]
+    cost = np.where(ok, d[0] * d[0] + d[1] * d[1], np.inf)
+    return tensions[:, int(np.argmin(cost))]
+
+
+def min_sum_2d(t_p: np.ndarray, null_basis: np.ndarray, t_min: np.ndarray, t_max: np.ndarray,
+               tol: float) -> Optional[np.ndarray]:
+    """argmin 1^T T over T = t_p + N a within the bounds (an optimal vertex); None if empty."""
+    vert, ok = _vertex_candidates(t_p, null_basis, t_min, t_max, tol)
+    cand = vert[:, ok]
+    if cand.shape[1] == 0:
+        return None
+    return cand[:, np.argmin(cand.sum(axis=0))]
