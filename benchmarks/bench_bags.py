@@ -255,6 +255,9 @@ def _replay_input(path: Path, seconds: float, robot_name: str = 'rehab4') -> tup
     return names
 
 
+REPLAY_TARGET_X = 10.0    # bag seconds per wall second (issue 15)
+
+
 def bench_replay(tmp: Path, seconds: float = 20.0) -> None:
     from exo_msgs_py.bag.replay import controller_from_config, replay_bag
     bag = tmp / 'replay_in'
@@ -275,10 +278,11 @@ def bench_replay(tmp: Path, seconds: float = 20.0) -> None:
         res = replay_bag(in_bag, tmp / f'replay_{robot}_{law}', ctrl, rate_hz=rate)
         share = max(0.0, 1.0 - base.wall_s / res.wall_s)
         what = f'{robot} {law}' + (f' + {allocator["method"]} allocator' if allocator else '')
+        verdict = 'PASS' if res.realtime_factor >= REPLAY_TARGET_X else 'FAIL'
         print(f'replay [{what} @ {rate:.0f} Hz]: {res.bag_duration_s:.1f} s of bag in '
               f'{res.wall_s:.3f} s = {res.realtime_factor:.1f}x real time '
-              f'(aim >= 10x); ratio to baseline {res.wall_s / base.wall_s:.2f}, controller '
-              f'share {100 * share:.0f} %')
+              f'(target >= {REPLAY_TARGET_X:.0f}x {verdict}); ratio to baseline '
+              f'{res.wall_s / base.wall_s:.2f}, controller share {100 * share:.0f} %')
 
 
 def main() -> None:

@@ -15,13 +15,19 @@ The drives and the master exchange heartbeats every `--heartbeat-ms` (a drive is
 2.5 periods): on an overloaded machine the whole process stalls, and the supervision then trips
 (reported at the end) exactly as it would for a real silent drive.
 
+`--realtime-priority 50` runs every thread of the process (bus, emulator, caller) at
+SCHED_FIFO 50, as the hardware_bridge does by default; `--hogs 2` starts two busy-looping
+processes at normal priority for the run; `--mode CSP` runs the drives in CSP.
+
 Usage: python benchmarks/bench_can.py [--seconds 60] [--rate-hz 500] [--heartbeat-ms 100]
+       [--mode CST|CSP] [--realtime-priority 0..99] [--hogs N]
 """
 from __future__ import annotations
 
 import argparse
 import dataclasses
 import itertools
+import subprocess
 import sys
 import threading
 import time
@@ -31,6 +37,7 @@ import numpy as np
 from exo_hardware.backend import ActuatorCommand
 from exo_hardware.can_backend import CanBackend
 from exo_hardware.epos4 import load_drive_table
+from exo_msgs_py import realtime
 
 
 def thread_cpu_s(thread: threading.Thread) -> float:
@@ -86,13 +93,16 @@ def main() -> None:
     parser.add_argument('--heartbeat-ms', type=int, default=100)
     parser.add_argument('--switch-interval-ms', type=float, default=None,
                         help='sys.setswitchinterval for this run (GIL hand-over; default 5 ms)')
+    parser.add_argument('--mode', choices=('CST', 'CSP'), default='CST')
+    parser.add_argument('--realtime-priority', type=int, default=0)
+    parser.add_argument('--hogs', type=int, default=0, help='busy processes during the run')
     args, _ = parser.parse_known_args()
     rate, seconds = args.rate_hz, args.seconds
     if args.switch_interval_ms is not None:
         sys.setswitchinterval(args.switch_interval_ms / 1000.0)
     period = 1.0 / rate
-    drives = [dataclasses.replace(d, mode='CST') for d in load_drive_table('industrial6')]
-    print(f'six emulated EPOS4, CST, {rate:.0f} Hz SYNC, 1 RPDO + 1 TPDO each, {seconds:.0f} s, '
+    drives = [dataclasses.replace(d, mode=args.mode) for d in load_drive_table('industrial6')]
+    print(f'six emulated EPOS4, {args.mode}, {rate:.0f} Hz SYNC, 1 RPDO + 1 TPDO each, {seconds:.0f} s, '
           f'GIL switch interval {sys.getswitchinterval() * 1e3:.2f} ms')
 
     base_s = min(seconds, 10.0)
@@ -103,7 +113,11 @@ def main() -> None:
                          cycle_hz=rate, heartbeat_ms=args.heartbeat_ms, emulate=True,
                          tpdo_count=1)
     backend.open()
+    hogs = [subprocess.Popen([sys.executable, '-c', 'while True: pass'])
+            for _ in range(args.hogs)]
     try:
+        if args.realtime_priority:
+            print(f'   realtime: {realtime.apply(args.realtime_priority)}; {args.hogs} hogs')
         backend.enable()
         tpdos = itertools.count()
         backend.network.subscribe(0x181, lambda *a: next(tpdos))
@@ -124,12 +138,14 @@ def main() -> None:
         t0 = time.monotonic()
         k = 0
         names = backend.names
+        hold = backend.read().position.copy()
         while True:
             now = time.monotonic()
             if now - t0 >= seconds:
                 break
-            effort = 0.5 * np.sin(2 * np.pi * 0.5 * (now - t0) + np.arange(6))
-            backend.write(ActuatorCommand(names, effort=effort))
+            wave = np.sin(2 * np.pi * 0.5 * (now - t0) + np.arange(6))
+            backend.write(ActuatorCommand(names, effort=0.5 * wave) if args.mode == 'CST' else
+                          ActuatorCommand(names, position=hold + 0.01 * wave))
             backend.read()
             backend.poll(now)
             k += 1
@@ -149,6 +165,8 @@ def main() -> None:
         state = backend.state
         faults = backend.fault_reason
     finally:
+        for h in hogs:
+            h.kill()
         backend.close()
     fig = describe('bridge', lateness, period, wall, cycles, rate)
     print(f'   drives: SYNC received {syncs / wall / rate:.4f} x nominal, TPDOs of node 1 '

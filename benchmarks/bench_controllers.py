@@ -14,6 +14,13 @@ Target: every model-based law (vsdh, pd_gravity, computed_torque, the loop cycle
 as fast as the numpy model (ratio >= 1) and at most 200 us median (a fifth of a 1 kHz period);
 position streaming (no model) at most 200 us median.
 
+Second table, the loop's cost over its law (issue 15): rehab4 with its default configuration
+(config/joint_controller_rehab4.yaml: 200 Hz, delay compensation on) for computed_torque, vsdh
+and pd_gravity: one `JointControlLoop.step` (state input, prediction, timing window, law, clamp,
+HTF, diagnostics) against the loop's own law object alone on the same states, timed
+alternately; a state 3 ms old each cycle, a 5 ms command delay. Target: the per-cycle overhead
+(loop - law) at most 1.5x the law's median.
+
 Usage: python benchmarks/bench_controllers.py [--calls 300] [--soak]   (--soak: 3000 calls)
 """
 from __future__ import annotations
@@ -28,6 +35,7 @@ from exo_description import load_robot
 from exo_controller import (ComputedTorque, JointControlLoop, LoopParams, PdGravity,
                             PositionStream, StateInput, TrajectoryInput, Vsdh,
                             JointTrajectoryReference)
+from exo_controller.joint_control import GoalInput, load_loop_params
 
 
 # --- naive numpy model ---------------------------------------------------------------------
@@ -313,6 +321,52 @@ def verdict(label: str, med_us: float, ratio: float) -> tuple:
     return f'<= {TARGET_US:.0f} us, >= 1x', 'PASS' if ok else 'FAIL'
 
 
+OVERHEAD_TARGET = 1.5   # (loop step - law) / law, medians
+
+
+def bench_loop_overhead(law: str, calls: int) -> tuple:
+    """(law median, loop median, law p99, loop p99) [us] for rehab4's default loop with `law`."""
+    robot = load_robot('rehab4')
+    n = robot.nq
+    loop = JointControlLoop(robot, load_loop_params('rehab4', law=law))
+    loop.set_command_delay(0.005)
+    q0 = np.deg2rad([-30.0, 20.0, 0.0, 60.0])
+    period = 1.0 / loop.params.rate_hz
+    total = calls + 20
+    qs = [q0 + 0.05 * np.sin(0.01 * i + np.arange(n)) for i in range(total)]
+    vs = [0.3 * np.cos(0.01 * i + np.arange(n)) for i in range(total)]
+    if law == 'vsdh':
+        loop.set_reference(GoalInput(np.array([0.4989, 0.0887, -0.3229]), 0.0))
+        law_step = lambda i: loop.vsdh.step(i * period, qs[i], vs[i])       # noqa: E731
+    else:
+        q1 = q0 + 0.3
+        times = np.linspace(0.0, 10.0, 101)
+        s = 0.5 - 0.5 * np.cos(np.pi * times / 10.0)
+        ds = 0.5 * np.pi / 10.0 * np.sin(np.pi * times / 10.0)
+        traj = JointTrajectoryReference(times, q0 + np.outer(s, q1 - q0),
+                                        np.outer(ds, q1 - q0), None, robot.joint_names)
+        loop.set_reference(TrajectoryInput(traj, 0.0, 0.0))
+
+        def law_step(i):
+            smp = traj.sample(i * period)
+            return loop.tracker.step(i * period, qs[i], vs[i], smp.q, smp.v, smp.a)
+
+    def loop_step(i):
+        t = i * period
+        return loop.step(t, StateInput(qs[i], vs[i], t, robot.joint_names, stamp_s=t - 0.003))
+
+    t_law, t_loop = np.empty(total), np.empty(total)
+    for i in range(total):
+        t0 = time.perf_counter()
+        loop_step(i)
+        t1 = time.perf_counter()
+        law_step(i)
+        t_loop[i], t_law[i] = t1 - t0, time.perf_counter() - t1
+    t_law, t_loop = 1e6 * t_law[20:], 1e6 * t_loop[20:]
+    return (float(np.median(t_law)), float(np.median(t_loop)), float(np.percentile(t_law, 99)),
+            float(np.percentile(t_loop, 99)))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--calls', type=int, default=None, help='calls per path (default 300)')
@@ -329,6 +383,17 @@ def main() -> None:
             failed += result == 'FAIL'
             print(f'{robot:12s} {label:26s} {med:9.1f} / {p99:8.1f} {nmed:9.1f} / {np99:8.1f} '
                   f'{ratio:7.2f} {diff:11.2e}  {target:>18s} {result}')
+    print(f'\nloop cost over its law: rehab4 default config (200 Hz, delay compensation on), '
+          f'{calls} alternating calls, median / p99 [us]')
+    print(f'{"law":16s} {"law alone":>18s} {"loop step":>18s} {"loop/law":>9s} '
+          f'{"overhead/law":>13s}  target')
+    for law in ('computed_torque', 'vsdh', 'pd_gravity'):
+        law_med, loop_med, law_p99, loop_p99 = bench_loop_overhead(law, calls)
+        over = (loop_med - law_med) / law_med
+        result = 'PASS' if over <= OVERHEAD_TARGET else 'FAIL'
+        failed += result == 'FAIL'
+        print(f'{law:16s} {law_med:8.1f} / {law_p99:7.1f} {loop_med:8.1f} / {loop_p99:7.1f} '
+              f'{loop_med / law_med:8.2f}x {over:12.2f}x  <= {OVERHEAD_TARGET}x {result}')
     print(f'bench_controllers: {failed} row(s) FAIL their target')
 
 

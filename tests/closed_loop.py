@@ -236,6 +236,7 @@ def run(sc: Scenario, dist: Disturbance = Disturbance(), **overrides) -> Result:
     pending_state = None
     last_cmd = None
     newest_sent = math.inf
+    last_cycle = -math.inf
     pending_cmds: list = []
     apply_delays: list = []
     delay_reported_s = None
@@ -278,6 +279,7 @@ def run(sc: Scenario, dist: Disturbance = Disturbance(), **overrides) -> Result:
                 pending_state = payload
                 continue
             loop.set_state(replace(payload, received_s=t))
+            push(t, 'ctrl', 'on state')
         elif kind == 'reference':
             if sc.kick_rad_s:
                 sim._v = sim._v + sc.kick_rad_s * np.where(np.arange(len(sim._v)) % 2, -1.0, 1.0)
@@ -287,12 +289,17 @@ def run(sc: Scenario, dist: Disturbance = Disturbance(), **overrides) -> Result:
                 loop.set_reference(TrajectoryInput(ref, t, t))
             elif sc.goal_point is not None:
                 loop.set_reference(GoalInput(np.asarray(sc.goal_point), t))
-        elif kind == 'ctrl':
+        elif kind == 'ctrl':      # the node's cycle: on each state, and its timer in between
             resume = _stalled(dist, 'controller', t)
             if resume is not None:
-                push(resume, 'ctrl')
+                if payload is None:
+                    push(resume, 'ctrl')
                 continue
-            push(t + ctrl_period, 'ctrl')
+            if payload is None:
+                push(t + ctrl_period, 'ctrl')
+                if t - last_cycle < 0.75 * ctrl_period:
+                    continue
+            last_cycle = t
             if pending_state is not None:
                 loop.set_state(replace(pending_state, received_s=t))
                 pending_state = None

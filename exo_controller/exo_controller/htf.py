@@ -108,6 +108,7 @@ class HtfSmoother:
                            if self.steps >= 2 else np.array([0.0, 1.0]))
         self._start = np.zeros(self.n)
         self._k = np.full(self.n, len(self._fractions) - 1)
+        self._settled = True          # every joint at the end of its ramp
         self._last_demand: Optional[np.ndarray] = None
         self._prev_demand: Optional[np.ndarray] = None
         self._output: Optional[np.ndarray] = None
@@ -128,6 +129,7 @@ class HtfSmoother:
     def reset(self) -> None:
         """Forget the history: the next demand passes through unsmoothed."""
         self._k[:] = len(self._fractions) - 1
+        self._settled = True
         self._last_demand = None
         self._prev_demand = None
         self._output = None
@@ -143,6 +145,7 @@ class HtfSmoother:
             return
         self._start = np.where(mask, tau_from, self._start)
         self._k = np.where(mask, 0, self._k)
+        self._settled = bool((self._k >= len(self._fractions) - 1).all())
         self._output = (tau_from.copy() if self._output is None
                         else np.where(mask, tau_from, self._output))
         self._last_demand = (tau_from.copy() if self._last_demand is None
@@ -162,7 +165,13 @@ class HtfSmoother:
         last = len(self._fractions) - 1
         trend = self._last_demand if self._prev_demand is None else \
             2.0 * self._last_demand - self._prev_demand
-        jump = (np.abs(demand - trend) > self.threshold) & (self._k >= last)
+        steps = np.abs(demand - trend) > self.threshold
+        if self._settled and not steps.any():    # no ramp running nor starting: pass through
+            self._prev_demand = self._last_demand
+            self._last_demand = demand.copy()
+            self._output = demand.copy()
+            return demand.copy()
+        jump = steps & (self._k >= last)
         if np.any(jump):
             self._start = np.where(jump, self._output, self._start)
             self._k = np.where(jump, 0, self._k)
@@ -172,4 +181,5 @@ class HtfSmoother:
         self._prev_demand = self._last_demand
         self._last_demand = demand.copy()
         self._output = out
+        self._settled = bool((self._k >= last).all())
         return out.copy()

@@ -34,7 +34,8 @@ import enum
 import math
 from pathlib import Path
 from dataclasses import dataclass, fields, replace
-from typing import Any, Mapping, Optional, Sequence, Union
+from collections.abc import Mapping as MappingABC
+from typing import Any, Callable, Mapping, Optional, Sequence, Union
 
 import numpy as np
 import yaml
@@ -107,6 +108,7 @@ class LoopParams:
     delay_compensation: bool = True
     delay_budget_s: float = 0.04
     command_delay_s: float = -1.0       # < 0: as the bridge measures it
+    max_prediction_s: float = 0.06
     friction_viscous: Sequence[float] = (0.0,)
     friction_coulomb: Sequence[float] = (0.0,)
 
@@ -140,7 +142,7 @@ PARAMETERS = {
     'rate_hz': 'rate_hz', 'command_timeout': 'command_timeout_s',
     'reference_timeout': 'reference_timeout_s', 'stream_rate_hz': 'stream_rate_hz',
     'delay_compensation': 'delay_compensation', 'delay_budget': 'delay_budget_s',
-    'command_delay': 'command_delay_s',
+    'command_delay': 'command_delay_s', 'max_prediction': 'max_prediction_s',
     'friction.viscous': 'friction_viscous', 'friction.coulomb': 'friction_coulomb',
 }
 
@@ -204,6 +206,35 @@ class JointCommand:
     mode: Mode = Mode.TRACK
 
 
+class _Values(MappingABC):
+    """A status's values; an entry given as a callable is formatted only when read, since most
+    cycles' diagnostics are never published (the node publishes changes and a heartbeat)."""
+
+    __slots__ = ('_raw',)
+
+    def __init__(self, **items: Union[str, Callable[[], str]]) -> None:
+        self._raw = items
+
+    def __setitem__(self, key: str, value: Union[str, Callable[[], str]]) -> None:
+        self._raw[key] = value
+
+    def update(self, other: Mapping) -> None:
+        self._raw.update(other)
+
+    def __getitem__(self, key: str) -> str:
+        value = self._raw[key]
+        return value() if callable(value) else value
+
+    def __iter__(self):
+        return iter(self._raw)
+
+    def __len__(self) -> int:
+        return len(self._raw)
+
+    def __repr__(self) -> str:
+        return repr(dict(self.items()))
+
+
 def _robot_array(values, n: int, field_name: str) -> np.ndarray:
     arr = np.asarray(values, dtype=float)
     if arr.size == 1:
@@ -263,6 +294,8 @@ class JointControlLoop:
                 raise ControllerInputError(f'{name}={val} must be finite and > 0')
         if not (math.isfinite(params.reference_timeout_s) and params.reference_timeout_s >= 0.0):
             raise ControllerInputError(f'reference_timeout_s={params.reference_timeout_s} must be >= 0')
+        if not (math.isfinite(params.max_prediction_s) and params.max_prediction_s > 0.0):
+            raise ControllerInputError(f'max_prediction={params.max_prediction_s} must be > 0 [s]')
         if not (math.isfinite(params.delay_budget_s) and params.delay_budget_s >= 0.0):
             raise ControllerInputError(f'delay_budget={params.delay_budget_s} must be >= 0 [s]')
         if not math.isfinite(params.command_delay_s):
@@ -310,11 +343,12 @@ class JointControlLoop:
         self.vsd = VirtualSpringDamper(n, VsdParams(j_m=params.vsd_j_m, b_m=params.vsd_b_m,
                                                     k_s=params.vsd_k_s, b_s=params.vsd_b_s),
                                        enabled=vsd_on)
+        self._vsd_any = bool(vsd_on.any())
         self.htf = HtfSmoother(n, int(params.htf_steps), params.htf_step_threshold_nm)
         self.predictor = None
         if params.delay_compensation and self.law is not Law.POSITION:
             self.predictor = StatePredictor(
-                robot, max_horizon_s=params.command_timeout_s,
+                robot, max_horizon_s=params.max_prediction_s,
                 viscous_friction=_robot_array(params.friction_viscous, n, 'friction.viscous'),
                 coulomb_friction=_robot_array(params.friction_coulomb, n, 'friction.coulomb'))
         self.timing = LoopTiming()
@@ -417,7 +451,7 @@ class JointControlLoop:
         dt = (1.0 / self.params.rate_hz if self._last_step_s is None
               else min(max(now_s - self._last_step_s, 1e-6), 10.0 / self.params.rate_hz))
         self._last_step_s = now_s
-        values = {'law': self.law.value}
+        values = _Values(law=self.law.value)
         if self._q is None:
             msg = self._state_error or 'no joint state received yet'
             return None, [Status(STATUS_NAME, Level.ERROR, f'no valid joint state: {msg}; '
@@ -448,6 +482,14 @@ class JointControlLoop:
         self.timing.add(now_s - self._stamp_s, command_delay)
         delay_warning = self._delay_check(now_s, values)
         if self.predictor is not None and state_fault is None:
+            horizon = now_s + command_delay - self._stamp_s
+            if horizon > self.params.max_prediction_s:
+                # e.g. this process was stopped: its torques did not act as the history says,
+                # so no extrapolation that far; the bridge holds the arm by its command deadline
+                return None, [Status(STATUS_NAME, Level.WARN,
+                                     f'joint state {1e3 * horizon:.0f} ms behind the command: '
+                                     f'beyond max_prediction {1e3 * self.params.max_prediction_s:.0f}'
+                                     ' ms, no command until a fresh state', values=values)]
             if self._stamp_s != self._observed_stamp_s:
                 self.predictor.observe(q, v, self._stamp_s, command_delay)
                 self._observed_stamp_s = self._stamp_s
@@ -543,26 +585,27 @@ class JointControlLoop:
             # HTF on the torque without the plane term, the constraint force solved after it
             tau = self.vsdh.step(now_s, q, v, target, tau0_filter=self.htf.step)
             smoothed = True
-            if self.vsdh.last is not None and self.vsdh.plane is not None:
-                values['plane_distance_m'] = f'{self.vsdh.last.plane_distance_m:.3e}'
-            values['goal_error_m'] = f'{float(np.linalg.norm(self.vsdh.last.dx)):.3e}'
+            last = self.vsdh.last
+            if last is not None and self.vsdh.plane is not None:
+                values['plane_distance_m'] = f'{last.plane_distance_m:.3e}'
+            values['goal_error_m'] = lambda: f'{float(np.linalg.norm(last.dx)):.3e}'
         else:
             if (entering or self._ref is not self._tracked_ref) and hasattr(self.tracker, 'reset'):
                 self.tracker.reset()
             self._tracked_ref = self._ref
             tau = self.tracker.step(now_s, q, v, *target)
-        if not np.all(np.isfinite(tau)):
+        if not np.isfinite(tau).all():
             problems.append('law produced a non-finite torque: holding')
             self._ref, self._ref_error = None, 'law produced a non-finite torque'
             self._q_hold = q.copy()
             tau = self.hold_law.step(now_s, q, v, self._q_hold)
             mode, level, entering = Mode.HOLD, Level.ERROR, True
-        if mode is Mode.TRACK and np.any(self.vsd.enabled):
+        if mode is Mode.TRACK and self._vsd_any:
             if entering:
                 self.vsd.reset(q, v, tau if self._last_output is None else self._last_output)
             tau = self.vsd.step(tau, q, v, dt)
         tau, clamped = clamp_effort(tau, self.robot.effort_limit)
-        self._clamped = bool(np.any(clamped))
+        self._clamped = bool(clamped.any())
         if self._clamped:
             level = max(level, Level.WARN)
             problems.append('effort clamped to the URDF limits on '
@@ -571,7 +614,7 @@ class JointControlLoop:
         self._last_output = out
         if self.predictor is not None:
             self.predictor.record(now_s, out)
-        values['max_abs_effort_nm'] = f'{float(np.max(np.abs(out))):.3f}'
+        values['max_abs_effort_nm'] = lambda: f'{float(np.abs(out).max()):.3f}'
         return JointCommand(self.names, effort=out, mode=mode), level
 
     def _delay_check(self, now_s: float, values: dict) -> Optional[str]:

@@ -16,7 +16,7 @@ from typing import Optional
 import numpy as np
 
 from .errors import ControllerInputError
-from .safety import capped_stiffness, sampled_damping
+from .safety import gain_ratio, modal_terms
 
 __all__ = ['PdGravity', 'joint_gains']
 
@@ -45,17 +45,15 @@ class PdGravity:
         self.kp = joint_gains(kp, robot.nq, 'kp')
         self.kd = joint_gains(kd, robot.nq, 'kd')
         self.velocity_error = bool(velocity_error)
+        self._kp_per_kd = gain_ratio(self.kp, self.kd)
 
     def step(self, t: float, q, v, q_d, v_d=None, a_d: Optional[np.ndarray] = None) -> np.ndarray:
         """Joint torque (n,) [N m]; `a_d` is accepted for a common signature and unused."""
         q = np.asarray(q, dtype=float)
         v = np.asarray(v, dtype=float)
         e_dot = v - np.asarray(v_d, dtype=float) if (self.velocity_error and v_d is not None) else v
-        mass = self.robot.mass_matrix(q) if (self.sample_period_s or
-                                             self.max_frequency_rad_s) else None
-        damping = (-self.kd * e_dot if self.sample_period_s is None else
-                   sampled_damping(mass, self.kd, e_dot, self.sample_period_s))
         e = np.asarray(q_d, dtype=float) - q
-        spring = (self.kp * e if self.max_frequency_rad_s is None else
-                  capped_stiffness(mass, self.kp, self.max_frequency_rad_s) @ e)
+        damping, spring = modal_terms(self.robot.mass_matrix, q, self.kd, e_dot, self.kp, e,
+                                      self.sample_period_s, self.max_frequency_rad_s,
+                                      self._kp_per_kd)
         return spring + damping + self.robot.gravity_torque(q)

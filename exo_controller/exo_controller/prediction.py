@@ -63,6 +63,8 @@ class StatePredictor:
                 raise ControllerInputError(f'prediction {name}={arr.tolist()} must be >= 0')
         self._friction = bool(np.any(self.viscous > 0) or np.any(self.coulomb > 0))
         self._last: Optional[tuple] = None     # the previous measurement (q, v, stamp)
+        self._m_eff_key: Optional[bytes] = None
+        self._m_eff: Optional[np.ndarray] = None
 
     def reset(self) -> None:
         """Forget the command history and the bias (e.g. after a state fault)."""
@@ -112,27 +114,40 @@ class StatePredictor:
         q, v = self._integrate(q, v, stamp_s, horizon, command_delay_s, self.bias)
         return q, v, horizon
 
+    def _effective_inertia(self, q: np.ndarray) -> np.ndarray:
+        """1 / diag(M(q)^-1) per joint [kg m^2]; the newest one is kept, since the next cycle's
+        `observe` starts from the state this cycle's `predict` started from."""
+        key = q.tobytes()
+        if self._m_eff_key != key:
+            self._m_eff = 1.0 / np.diag(pin.computeMinverse(self.model, self.data, q))
+            self._m_eff_key = key
+        return self._m_eff
+
     def _integrate(self, q, v, t: float, horizon: float, command_delay_s: float, bias=None):
         n_steps = max(1, int(math.ceil(horizon / self.step_s - 1e-9)))
         h = horizon / n_steps
-        if self._friction:    # viscous (implicit) and sticking Coulomb friction, as the arm has
-            mass = pin.crba(self.model, self.data, q)
-            m_eff = 1.0 / np.diag(np.linalg.inv(np.triu(mass) + np.triu(mass, 1).T))
+        friction = self._friction
+        if friction:    # viscous (implicit) and sticking Coulomb friction, as the arm has
+            m_eff = self._effective_inertia(q)
             visc = 1.0 / (1.0 + h * self.viscous / m_eff)
             dv_coulomb = h * self.coulomb / m_eff
+            neg_dv_coulomb = -dv_coulomb
+        model, data, lower, upper = self.model, self.data, self.lower, self.upper
         for _ in range(n_steps):
             tau = self._torque_at(t + 0.5 * h, command_delay_s)
-            a = pin.aba(self.model, self.data, q, v, tau)
+            a = pin.aba(model, data, q, v, tau)
             if bias is not None:
-                a = a + bias
+                a += bias
             v = v + h * a
-            if self._friction:
+            if friction:
                 v = v * visc
-                v = np.where(np.abs(v) <= dv_coulomb, 0.0, v - np.sign(v) * dv_coulomb)
+                # 0 within +-dv, else v - sign(v) dv
+                v = v - np.minimum(np.maximum(v, neg_dv_coulomb), dv_coulomb)
             q = q + h * v
             t += h
-            lo, hi = q < self.lower, q > self.upper
-            if lo.any() or hi.any():       # the hard stops, as the arm has them
-                q = np.clip(q, self.lower, self.upper)
+            inside = np.minimum(np.maximum(q, lower), upper)
+            if inside.tobytes() != q.tobytes():       # the hard stops, as the arm has them
+                lo, hi = q < lower, q > upper
+                q = inside
                 v = np.where(lo, np.maximum(v, 0.0), np.where(hi, np.minimum(v, 0.0), v))
         return q, v

@@ -7,15 +7,20 @@
   the joints that were clamped so the caller can warn.
 - `clamp_position` / `clamp_velocity`: the same for position-interface commands.
 - `check_state`: a measured state is finite and of the robot's size, else ControllerInputError.
+- `mass_modes`: the modes of a diagonal gain about M(q), computed once per cycle and shared by
+  `sampled_damping` and `capped_stiffness` (one Cholesky factor of M for every gain, and one
+  eigendecomposition for gains proportional to each other).
 """
 from __future__ import annotations
+
+from typing import Optional
 
 import numpy as np
 
 from .errors import ControllerInputError
 
 __all__ = ['HoldLaw', 'clamp_effort', 'clamp_position', 'clamp_velocity', 'check_vector',
-           'sampled_damping', 'capped_stiffness']
+           'sampled_damping', 'capped_stiffness', 'mass_factor', 'mass_modes', 'gain_ratio']
 
 
 def check_vector(values, n: int, field: str) -> np.ndarray:
@@ -23,8 +28,8 @@ def check_vector(values, n: int, field: str) -> np.ndarray:
     arr = np.array(values, dtype=float, copy=True)
     if arr.shape != (n,):
         raise ControllerInputError(f'{field}.shape={arr.shape} but ({n},) is required')
-    bad = np.flatnonzero(~np.isfinite(arr))
-    if bad.size:
+    if not np.isfinite(arr).all():
+        bad = np.flatnonzero(~np.isfinite(arr))
         raise ControllerInputError(f'{field}[{bad[0]}]={arr[bad[0]]} is not finite')
     return arr
 
@@ -50,17 +55,15 @@ class HoldLaw:
         self.kd = _gains(kd, robot.nq, 'hold.kd')
         self.sample_period_s = sample_period_s
         self.max_frequency_rad_s = max_frequency_rad_s
+        self._kp_per_kd = gain_ratio(self.kp, self.kd)
 
     def step(self, t: float, q, v, q_hold) -> np.ndarray:
         q = np.asarray(q, dtype=float)
         v = np.asarray(v, dtype=float)
-        mass = self.robot.mass_matrix(q) if (self.sample_period_s or
-                                             self.max_frequency_rad_s) else None
-        damping = (-self.kd * v if self.sample_period_s is None else
-                   sampled_damping(mass, self.kd, v, self.sample_period_s))
         e = np.asarray(q_hold, dtype=float) - q
-        spring = (self.kp * e if self.max_frequency_rad_s is None else
-                  capped_stiffness(mass, self.kp, self.max_frequency_rad_s) @ e)
+        damping, spring = modal_terms(self.robot.mass_matrix, q, self.kd, v, self.kp, e,
+                                      self.sample_period_s, self.max_frequency_rad_s,
+                                      self._kp_per_kd)
         return self.robot.gravity_torque(q) + spring + damping
 
 
@@ -68,7 +71,7 @@ def clamp_effort(tau, effort_limit) -> tuple:
     """(tau clamped to +-effort_limit, (n,) bool mask of clamped joints)."""
     tau = np.asarray(tau, dtype=float)
     limit = np.asarray(effort_limit, dtype=float)
-    out = np.clip(tau, -limit, limit)
+    out = np.minimum(np.maximum(tau, -limit), limit)
     return out, out != tau
 
 
@@ -87,7 +90,62 @@ def clamp_velocity(v, velocity_limit) -> tuple:
     return out, out != v
 
 
-def sampled_damping(mass, damping, v, period_s: float) -> np.ndarray:
+def gain_ratio(gains, reference) -> Optional[float]:
+    """s with gains == s * reference exactly (reference > 0), else None: their modes about M are
+    the same, so one eigendecomposition serves both."""
+    gains = np.asarray(gains, dtype=float)
+    reference = np.asarray(reference, dtype=float)
+    if gains.shape != reference.shape or not np.all(reference > 0.0):
+        return None
+    s = float(gains[0] / reference[0])
+    return s if np.array_equal(gains, s * reference) else None
+
+
+def mass_factor(mass) -> tuple:
+    """(L, L^-1) with M = L L^T: the part of the modes of every gain about M that depends on M only."""
+    factor = np.linalg.cholesky(mass)
+    return factor, np.linalg.inv(factor)
+
+
+def mass_modes(mass, gains, factor=None) -> tuple:
+    """(mu, M Phi) of the generalised eigenproblem diag(gains) phi = mu M phi, Phi^T M Phi = I.
+
+    `factor` is `mass_factor(mass)`, to share it between gains of the same cycle. With
+    M = L L^T it is the symmetric problem (L^-1 diag(gains) L^-T) y = mu y, phi = L^-T y, so
+    M phi = L y.
+    """
+    lower, lower_inv = mass_factor(mass) if factor is None else factor
+    mu, y = np.linalg.eigh((lower_inv * np.asarray(gains, dtype=float)) @ lower_inv.T)
+    return mu, lower @ y
+
+
+def modal_terms(mass_of, q, damping, v, stiffness, e, period_s=None,
+                max_frequency_rad_s=None, stiffness_per_damping=None) -> tuple:
+    """(damping torque, spring torque) of a joint PD law, sampled (`sampled_damping`) and capped
+    (`capped_stiffness`) when `period_s` / `max_frequency_rad_s` are given.
+
+    `mass_of(q)` is evaluated at most once; with `stiffness_per_damping` (`gain_ratio`) both terms
+    share one eigendecomposition, else they share the Cholesky factor of M.
+    """
+    if period_s is None and max_frequency_rad_s is None:
+        return -damping * v, stiffness * e
+    mass = mass_of(q)
+    factor = mass_factor(mass)
+    d_modes = mass_modes(mass, damping, factor) if period_s is not None else None
+    if period_s is None:
+        damping_torque = -damping * v
+    else:
+        damping_torque = sampled_damping(mass, damping, v, period_s, d_modes)
+    if max_frequency_rad_s is None:
+        return damping_torque, stiffness * e
+    if d_modes is not None and stiffness_per_damping is not None:
+        k_modes = (d_modes[0] * stiffness_per_damping, d_modes[1])
+    else:
+        k_modes = mass_modes(mass, stiffness, factor)
+    return damping_torque, capped_stiffness(mass, stiffness, max_frequency_rad_s, k_modes) @ e
+
+
+def sampled_damping(mass, damping, v, period_s: float, modes=None) -> np.ndarray:
     """Joint damping torque for a sampled-data controller that holds it over `period_s`.
 
     The continuous law is tau = -C v. Held constant over a period it destabilises any mode
@@ -96,27 +154,23 @@ def sampled_damping(mass, damping, v, period_s: float) -> np.ndarray:
     held over T, makes each mode of M q_ddot = -C v decay exactly as the continuous law would
     over T: tau = -(1/T) M (I - expm(-M^-1 C T)) v, via the generalised eigenproblem
     C phi = mu M phi (Phi^T M Phi = I). It tends to -C v as c T / h -> 0 and to the dead-beat
-    -M v / T for a massless mode, so it is stable at every rate.
+    -M v / T for a massless mode, so it is stable at every rate. `modes` is
+    `mass_modes(mass, damping)` when the caller already has it.
     """
-    from scipy.linalg import eigh
-    c = np.diag(np.asarray(damping, dtype=float))
-    mu, phi = eigh(c, mass)
-    m_phi = mass @ phi
+    mu, m_phi = mass_modes(mass, damping) if modes is None else modes
     gain = -np.expm1(-np.maximum(mu, 0.0) * period_s) / period_s
     return -(m_phi * gain) @ (m_phi.T @ v)
 
 
-def capped_stiffness(mass, stiffness, max_frequency_rad_s: float) -> np.ndarray:
+def capped_stiffness(mass, stiffness, max_frequency_rad_s: float, modes=None) -> np.ndarray:
     """The joint stiffness matrix diag(k) with no mode faster than `max_frequency_rad_s`.
 
     A joint spring on a mode of almost no inertia (a light wrist, two aligned shoulder axes)
     rings at sqrt(k / h), far above what a loop with tens of ms of delay can hold. With the
     generalised eigenproblem K phi = w^2 M phi (Phi^T M Phi = I), K = M Phi W^2 Phi^T M; this
     returns M Phi min(W^2, w_max^2) Phi^T M: the same spring on every mode slower than w_max,
-    and on faster ones the spring that makes them ring at w_max.
+    and on faster ones the spring that makes them ring at w_max. `modes` is
+    `mass_modes(mass, stiffness)` when the caller already has it.
     """
-    from scipy.linalg import eigh
-    k = np.asarray(stiffness, dtype=float)
-    w2, phi = eigh(np.diag(k), mass)
-    m_phi = mass @ phi
+    w2, m_phi = mass_modes(mass, stiffness) if modes is None else modes
     return (m_phi * np.clip(w2, 0.0, max_frequency_rad_s ** 2)) @ m_phi.T

@@ -49,7 +49,6 @@ class LoopTiming:
             return TimingStats(nan, nan, nan, nan, nan, 0)
         age = np.fromiter(self._age, float)
         total = age + np.fromiter(self._cmd, float)
-        a50, a99 = np.percentile(age, (50, 99))
-        t50, t99 = np.percentile(total, (50, 99))
+        (a50, t50), (a99, t99) = np.percentile(np.stack([age, total]), (50, 99), axis=1)
         return TimingStats(float(a50), float(a99), float(self._cmd[-1]), float(t50), float(t99),
                            len(age))

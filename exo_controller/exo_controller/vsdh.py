@@ -74,7 +74,7 @@ import pinocchio as pin
 
 from .errors import ControllerInputError
 from .pd_gravity import joint_gains
-from .safety import capped_stiffness, check_vector, sampled_damping
+from .safety import capped_stiffness, check_vector, mass_factor, mass_modes, sampled_damping
 
 __all__ = ['LAMBDA_MODES', 'PlaneConstraint', 'Vsdh', 'VsdhTerms']
 
@@ -159,6 +159,7 @@ class Vsdh:
         self.spring_saturation_m = float(spring_saturation_m)
         self.posture_gain = joint_gains(posture_gain, n, 'posture_gain')
         self.max_frequency_rad_s = max_frequency_rad_s
+        self._posture_on = bool(np.any(self.posture_gain > 0.0))
         self.posture = (0.5 * (np.asarray(robot.lower) + np.asarray(robot.upper)) if posture is None
                         else check_vector(posture, n, 'posture'))
         self.model = robot.model
@@ -216,18 +217,23 @@ class Vsdh:
             tau = -jac.T @ (self.stiffness * dx_spring)
         else:
             tau = -self.stiffness * (jac.T @ dx_spring)
-        mass = None
-        if np.any(self.posture_gain > 0.0):
+        mass = factor = None
+        if self._posture_on:
             mass = self._mass(q)
             e = self.posture - q
-            spring = (self.posture_gain * e if self.max_frequency_rad_s is None else
-                      capped_stiffness(mass, self.posture_gain, self.max_frequency_rad_s) @ e)
+            if self.max_frequency_rad_s is None:
+                spring = self.posture_gain * e
+            else:
+                factor = mass_factor(mass)
+                spring = capped_stiffness(mass, self.posture_gain, self.max_frequency_rad_s,
+                                          mass_modes(mass, self.posture_gain, factor)) @ e
             tau += self._null_space(mass, jac) @ spring
         if self.sample_period_s is None:
             tau -= self.damping * v
         else:
             mass = self._mass(q) if mass is None else mass
-            tau += sampled_damping(mass, self.damping, v, self.sample_period_s)
+            tau += sampled_damping(mass, self.damping, v, self.sample_period_s,
+                                   mass_modes(mass, self.damping, factor))
         g = pin.computeGeneralizedGravity(self.model, self.data, q)
         if self.gravity_compensation:
             tau += g

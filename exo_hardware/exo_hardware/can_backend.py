@@ -1,6 +1,6 @@
 """CAN backend: maxon EPOS4 drives over CANopen CiA 402 (python-can + canopen).
 
-What it does, as ../shared/reference/epos4-cia402.md advises for real EPOS4s:
+What it does, as maxon's EPOS4 Firmware Specification and Communication Guide advise:
 
 - boot (`open`): NMT reset communication, wait for every boot-up, read and check the identity
   0x1018, configure by SDO (0x6060 mode; motor data 0x3001 and a read-back check of the rated

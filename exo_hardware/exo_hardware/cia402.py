@@ -5,7 +5,7 @@ time, and answers the controlword to send next. It never blocks; a walk that doe
 its target state before its deadline raises `DriveTimeoutError` naming the drive and the state
 it is stuck in.
 
-Sources (see ../shared/reference/epos4-cia402.md §1): statusword bits and masks after CiA DS402
+Sources (CiA DS402, the EPOS4 Firmware Specification): statusword bits and masks after CiA DS402
 table 27 (mask 0x4F for the four states that ignore bit 5, 0x6F for the rest; the same masks as
 canopen's `State402.SW_MASK`), controlword commands and transition numbers after canopen's
 `TRANSITIONTABLE` and ros2_canopen `command.cpp`. Fault reset acts on the rising edge of

@@ -9,7 +9,7 @@ effort limit, cable tensions outside [0, tension_max], cable position/velocity f
 interfaces the backend does not follow. Names are reordered only when they are a permutation
 of the expected set.
 
-Interface rule (ARCHITECTURE.md: "the fields that are filled say the interface"): the first
+Interface rule (docs/contract.md: "the fields that are filled say the interface"): the first
 filled field of position, velocity, effort is the command's interface, the servo loop it
 selects; the fields after it are feed-forward (a position command may carry velocity and
 effort, a velocity command effort). The backend must follow the interface; feed-forward goes

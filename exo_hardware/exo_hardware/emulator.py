@@ -1,8 +1,8 @@
 """In-process maxon EPOS4 emulator on a python-can bus, for tests, demos and benchmarks.
 
 Each emulated drive is a `canopen.LocalNode` (its SDO server and object dictionary, see
-`epos4.epos4_object_dictionary`) plus what LocalNode lacks (../shared/reference/epos4-cia402.md
-§5.3): NMT slave with boot-up after reset, heartbeat production (0x1017) and consumption of the
+`epos4.epos4_object_dictionary`) plus what LocalNode lacks (canopen's `node/local.py`,
+`nmt.py`): NMT slave with boot-up after reset, heartbeat production (0x1017) and consumption of the
 master (0x1016, EMCY 0x8130 and Pre-operational per 0x1029 on loss), PDO mapping read from
 0x1400..0x1A03 when the node is started, RPDOs applied into the drive state (synchronous ones
 at the next SYNC), TPDOs sent in answer to SYNC, the CiA 402 state machine, modes PPM (with the

@@ -14,7 +14,8 @@ For a joint, effort * dy = tau_o * dtheta_o (power balance). For a cable, positi
 torque along `direction` winds the spool in: the cable shortens and the tension (the pulling
 force, which points against increasing length) is positive: tension = tau_o * direction / r.
 Gear efficiency is not modelled (effort is the ideal reflected torque).
-Sources: ../shared/reference/epos4-cia402.md §2.3 (units), §2.7 (error codes), §3.4 (SDO aborts).
+Sources: maxon's EPOS4 Firmware Specification (units, error codes) and EPOS4 Communication
+Guide (SDO abort codes).
 """
 from __future__ import annotations
 

@@ -10,7 +10,8 @@ robot also the tensions) and the command about to be applied. Checks, per joint:
   samples, so one sample of differentiation jitter on a CAN feedback does not trip);
 - velocity forecast: an effort (or tension) command is applied only if the velocity it would
   reach after `forecast_s` (rigid-body model, measured q and v; the bridge uses two cycles)
-  stays within the limit; at the torques a drive can make, an arm passes its velocity limit
+  stays within `forecast_factor` (1.0) times the limit, with the joint friction the
+  bridge knows (the sim's own; none for real drives); at the torques a drive can make, an arm passes its velocity limit
   within one bridge cycle, so a check on the measured velocity alone comes too late, while a
   horizon of a cycle or two is what a command acts before the next check (a longer one trips
   on the brief torque transients of light joints in normal tracking);
@@ -37,7 +38,7 @@ from .backend import ActuatorSample
 from .errors import ConfigError
 
 __all__ = ['REDUCED_SPEED_M_S', 'SupervisorConfig', 'SupervisorLimits', 'Breach', 'Supervisor',
-           'StopCategory1', 'supervisor_limits', 'cable_hold_tensions']
+           'StopCategory1', 'supervisor_limits', 'cable_hold_tensions', 'joint_hold_torque']
 
 #: ISO 10218-1 reduced speed (T1) of the tool centre point [m/s].
 REDUCED_SPEED_M_S = 0.25
@@ -58,6 +59,7 @@ class SupervisorConfig:
     runaway_cycles: int = 5
     confirm_cycles: int = 2
     forecast_s: float = 0.01
+    forecast_factor: float = 1.0
     stop_timeout_s: float = 1.0
     rest_velocity_rad_s: float = 0.02
 
@@ -73,6 +75,9 @@ class SupervisorConfig:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise bad(name, 'finite and > 0')
+        if not (isinstance(self.forecast_factor, (int, float)) and
+                1.0 <= self.forecast_factor <= 3.0):
+            raise bad('forecast_factor', 'in [1, 3] (a multiple of the velocity limit)')
         if self.velocity_factor > 2.0:
             raise bad('velocity_factor', '<= 2.0 (a multiple of the URDF velocity limit)')
         if not 0.5 <= self.saturation_fraction <= 1.0:
@@ -147,10 +152,13 @@ class Supervisor:
     """
 
     def __init__(self, limits: SupervisorLimits, config: SupervisorConfig = SupervisorConfig(),
-                 robot=None) -> None:
+                 robot=None, friction_viscous=0.0, friction_coulomb=0.0) -> None:
         self.limits = limits
         self.config = config
         self.robot = robot
+        # the arm's known joint friction (sim: its own) for the forecast; 0 = none known
+        self._viscous = np.asarray(friction_viscous, dtype=float)
+        self._coulomb = np.asarray(friction_coulomb, dtype=float)
         n = len(limits.joint_names)
         self._band_lo = limits.position_min + config.position_margin_rad
         self._band_hi = limits.position_max - config.position_margin_rad
@@ -325,12 +333,19 @@ class Supervisor:
             if free.any():
                 a[free] = np.linalg.solve(M[np.ix_(free, free)], rhs[free])
             v_next = np.where(locked, 0.0, v + h * a)
-        hit = np.flatnonzero(np.abs(v_next) > lim.velocity_max)
+        if np.any(self._viscous > 0) or np.any(self._coulomb > 0):
+            # known joint friction, as the arm has it: without it a coupled mode of almost no
+            # inertia (two aligned shoulder axes) seems to run away under a harmless torque
+            m_eff = 1.0 / np.diag(np.linalg.inv(M))
+            v_next = v_next / (1.0 + h * self._viscous / m_eff)
+            v_next = np.sign(v_next) * np.maximum(np.abs(v_next) - h * self._coulomb / m_eff, 0.0)
+        bound = self.config.forecast_factor * lim.velocity_max
+        hit = np.flatnonzero(np.abs(v_next) > bound)
         if hit.size:
-            i = int(np.argmax(np.abs(v_next) / lim.velocity_max))
-            return Breach(f'velocity limit (forecast {h * 1e3:.0f} ms ahead under the command)',
-                          lim.joint_names[i], float(abs(v_next[i])), float(lim.velocity_max[i]),
-                          'rad/s')
+            i = int(np.argmax(np.abs(v_next) / bound))
+            return Breach(f'velocity limit (forecast {h * 1e3:.0f} ms ahead under the command, '
+                          f'{self.config.forecast_factor:g}x the limit)',
+                          lim.joint_names[i], float(abs(v_next[i])), float(bound[i]), 'rad/s')
         return None
 
     def summary(self) -> dict:
@@ -390,19 +405,25 @@ class StopCategory1:
         return False
 
 
-def cable_hold_tensions(robot, q: np.ndarray, v: np.ndarray, q_hold: np.ndarray,
-                        bandwidth_hz: float = 2.0, pretension: float = 0.1) -> np.ndarray:
-    """Cable tensions [N] that hold a cable robot at `q_hold`: gravity plus a soft joint PD.
-
-    Joint torque ``g(q) + M_ii (w^2 (q_hold - q) - 2 w v)`` (w = 2 pi bandwidth_hz), turned into
-    tensions closest to `pretension` * tension_max (least squares through the cable Jacobian),
-    clipped into [0, tension_max]: the bridge's own hold when effort commands stop coming.
-    """
+def joint_hold_torque(robot, q: np.ndarray, v: np.ndarray, q_hold: np.ndarray,
+                      bandwidth_hz: float = 2.0) -> np.ndarray:
+    """Joint torque [N m] that holds the arm at `q_hold`: gravity plus a soft, critically damped
+    PD weighted by the mass matrix, ``g(q) + M(q) (w^2 (q_hold - q) - 2 w v)`` (w = 2 pi
+    bandwidth_hz), so every mode, a light wrist or two aligned shoulder axes included, settles at
+    w: the bridge's own hold in torque mode when effort commands stop coming."""
     q = np.asarray(q, dtype=float)
     w = 2.0 * math.pi * bandwidth_hz
-    m = np.diag(robot.mass_matrix(q))
-    tau = robot.gravity_torque(q) + m * (w * w * (np.asarray(q_hold) - q)
-                                         - 2.0 * w * np.asarray(v, dtype=float))
+    return robot.gravity_torque(q) + robot.mass_matrix(q) @ (
+        w * w * (np.asarray(q_hold, dtype=float) - q) - 2.0 * w * np.asarray(v, dtype=float))
+
+
+def cable_hold_tensions(robot, q: np.ndarray, v: np.ndarray, q_hold: np.ndarray,
+                        bandwidth_hz: float = 2.0, pretension: float = 0.1) -> np.ndarray:
+    """Cable tensions [N] that hold a cable robot at `q_hold`: `joint_hold_torque` turned into
+    tensions closest to `pretension` * tension_max (least squares through the cable Jacobian),
+    clipped into [0, tension_max]."""
+    q = np.asarray(q, dtype=float)
+    tau = joint_hold_torque(robot, q, v, q_hold, bandwidth_hz)
     t_max = np.asarray(robot.tension_max, dtype=float)
     t0 = pretension * t_max
     J = robot.cable_jacobian(q)

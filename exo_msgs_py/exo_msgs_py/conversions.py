@@ -1,6 +1,6 @@
 """Validated numpy <-> message converters for the suite's standard interfaces.
 
-Every converter that reads a message checks it against the topic contract (ARCHITECTURE.md) and
+Every converter that reads a message checks it against the topic contract (docs/contract.md) and
 raises `MessageError` naming the field and the bound on the first problem: missing, unknown
 or duplicate joint names, wrong array lengths, non-finite values, non-increasing times, empty
 trajectories or paths. Joints are reordered by name only when the names are a permutation of the

@@ -1,4 +1,4 @@
-"""Topic and service names of the suite's graph (ARCHITECTURE.md, "Topic graph").
+"""Topic and service names of the suite's graph (docs/contract.md, "Topics").
 
 Relative names, so that a namespace or a remap places a whole arm.
 """

@@ -137,5 +137,41 @@ def test_without_joint_states_commands_are_refused_and_t_min_is_sent(ros, robot)
     ros.wait_for(lambda: len(cables) >= 3, 30.0, 'watchdog tensions')
     for t in tensions(cables, robot):
         np.testing.assert_allclose(t, np.full(6, 8.0))
-    s = last_status(diags)
-    assert s.values['mode'] == 't_min' and s.values['method'] == 'safety'
+    # the last status may still be a rejection's until the watchdog's next report
+    ros.wait_for(lambda: (s := last_status(diags)) is not None and s.values['mode'] == 't_min',
+                 30.0, 'diagnostics in mode t_min')
+    assert last_status(diags).values['method'] == 'safety'
+
+
+@pytest.mark.ros
+def test_commands_before_the_first_state_are_info_then_error_after_state_wait(ros, robot):
+    proc = ros.start('exo_controller', 'cable_allocator',
+                     params={'robot': 'cable4', 'input_timeout_s': 0.3, 'rate_hz': 20.0,
+                             'state_wait_s': 8.0})
+    diags = ros.subscribe(DiagnosticArray, topics.DIAGNOSTICS, qos.DIAGNOSTICS)
+    cmd_pub = ros.node.create_publisher(JointState, topics.JOINT_COMMAND, qos.COMMAND)
+    tau = robot.gravity_torque(Q0)
+    ros.node.create_timer(0.05, lambda: cmd_pub.publish(command(ros, robot, tau)))
+    # the commands flow well within state_wait_s (discovery on a loaded machine included)
+    ros.wait_for(lambda: 'waiting for the first joint state' in proc.log(), 30.0,
+                 'the INFO line while waiting')
+    log = ros.wait_for(lambda: (lambda t: t if 'cannot allocate' in t else None)(proc.log()),
+                       30.0, 'the ERROR once state_wait_s has passed')
+    lines = log.splitlines()
+    info = next(i for i, l in enumerate(lines) if '[INFO]' in l and
+                'waiting for the first joint state' in l)
+    first_error = next(i for i, l in enumerate(lines) if '[ERROR]' in l)
+    assert info < first_error and 'cannot allocate' in lines[first_error], log
+    assert not any('[WARN]' in l for l in lines[:first_error]), log
+    waiting = [s for m in diags for s in diagnostic_array_to_statuses(m)
+               if 'waiting for the first joint state' in s.message]
+    assert waiting and all(s.level == 1 for s in waiting)     # WARN while waiting
+
+
+@pytest.mark.ros
+def test_a_negative_state_wait_is_refused(ros):
+    proc = ros.start('exo_controller', 'cable_allocator',
+                     params={'robot': 'cable4', 'state_wait_s': -1.0})
+    proc.expect_exit = True
+    assert proc.proc.wait(60) == 1
+    assert 'state_wait_s' in proc.log()

@@ -306,6 +306,73 @@ def test_node_position_law_and_vsdh_goal_point(ros, rehab4):
     assert efforts.shape[1] == 4 and np.all(np.abs(efforts) <= rehab4.effort_limit)
 
 
+@pytest.mark.ros
+def test_node_vsdh_rejects_goals_off_base_link_or_unreachable_and_holds(ros, rehab4):
+    """goal_point in another frame, or out of reach: ERROR logged and in diagnostics, hold."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from sensor_msgs.msg import JointState
+    from exo_msgs_py import qos, topics
+    from exo_msgs_py.conversions import array_to_point_stamped, arrays_to_joint_state
+    from geometry_msgs.msg import PointStamped
+
+    proc = ros.start('exo_controller', 'joint_controller',
+                     params={'robot': 'rehab4', 'law': 'vsdh', 'rate_hz': 100.0})
+    node = ros.node
+    names = list(rehab4.joint_names)
+    q = np.deg2rad([-30.0, 20.0, 0.0, 60.0])
+    g = rehab4.gravity_torque(q)
+    now_ns = lambda: node.get_clock().now().nanoseconds
+    state_pub = node.create_publisher(JointState, topics.JOINT_STATES, qos.STATE)
+    node.create_timer(0.02, lambda: state_pub.publish(
+        arrays_to_joint_state(names, q, np.zeros(4), stamp_ns=now_ns())))
+    diags = ros.subscribe(DiagnosticArray, topics.DIAGNOSTICS, qos.DIAGNOSTICS)
+    cmds = ros.subscribe(JointState, topics.JOINT_COMMAND, qos.COMMAND)
+    goal_pub = node.create_publisher(PointStamped, topics.GOAL_POINT, qos.GOAL)
+
+    def wait_status(pred, what):
+        return ros.wait_for(lambda: next((s for s in reversed(_diag_statuses(diags))
+                                          if pred(s)), None), 30.0, what)
+
+    def holding_on_error(s):
+        return s.level == Level.ERROR and s.values.get('mode') == 'hold'
+
+    def send(point, frame_id, pred, what):
+        diags.clear()
+        goal_pub.publish(array_to_point_stamped(point, frame_id=frame_id, stamp_ns=now_ns()))
+        return wait_status(pred, what)
+
+    ros.wait_for(lambda: goal_pub.get_subscription_count() > 0, 30.0, 'the goal subscription')
+    wait_status(lambda s: s.values.get('mode') == 'hold' and s.level == Level.OK,
+                'hold without a reference')
+    x_d = np.array([0.4989, 0.0887, -0.3229])
+
+    st = send(x_d, 'world', holding_on_error, 'a goal in frame world rejected')
+    assert "'world'" in st.message and 'base_link' in st.message, st.message
+    st = send([2.0, 0.0, 0.0], 'base_link', holding_on_error, 'an unreachable goal rejected')
+    assert 'not reachable' in st.message, st.message
+    ros.wait_for(lambda: np.allclose(cmds[-1].effort, g, atol=1e-6), 30.0,
+                 'the hold (gravity torque at the measured q) after rejected goals')
+
+    send(x_d, '', lambda s: s.values.get('mode') == 'track' and s.level == Level.OK,
+         'an empty frame_id taken as base_link: tracking')
+    ros.wait_for(lambda: np.linalg.norm(np.array(cmds[-1].effort) - g) > 1.0, 30.0,
+                 'the VSDH spring torque')
+
+    st = send(x_d + [0.0, 0.0, 0.02], 'map', holding_on_error,
+              'a goal in frame map while tracking: rejected, hold')
+    assert "'map'" in st.message, st.message
+    # the hold latches the (delay-predicted) posture of the switch: gravity torque plus a small
+    # hold-spring term, far from the VSDH spring torque above
+    ros.wait_for(lambda: np.linalg.norm(np.array(cmds[-1].effort) - g) < 0.5, 30.0,
+                 'the hold at the measured q: the previous goal is dropped')
+    print(f'hold torque - g after the rejected goal: {np.array(cmds[-1].effort) - g} N m')
+
+    log = ros.wait_for(lambda: (lambda t: t if t.count('rejected goal_point') >= 3 else None)(
+        proc.log()), 30.0, 'three ERROR lines for the rejected goals')
+    assert log.count('goal_point accepted') == 1, log
+    assert "frame 'world'" in log and 'not reachable' in log and "frame 'map'" in log
+
+
 def test_vsdh_follows_a_moving_target_from_a_trajectory(rehab4):
     """x_d(t) = end point of the reference sample; the plane from the start and final points (500 Hz)."""
     from cable4_motion import poly4_reference, rk4
@@ -394,3 +461,52 @@ def test_trajectory_input_maps_the_header_stamp_onto_the_loop_clock(rehab4):
 def replace_stamp(arr, stamp_ns):
     from dataclasses import replace
     return replace(arr, stamp_ns=stamp_ns)
+
+
+def _first_line(log: str, *needles: str) -> int:
+    """Index of the first log line holding every needle (-1: none)."""
+    return next((i for i, line in enumerate(log.splitlines())
+                 if all(n in line for n in needles)), -1)
+
+
+@pytest.mark.ros
+def test_node_start_up_waits_for_the_first_state_with_info_then_errors(ros, rehab4):
+    """No joint state yet: INFO 'waiting' for state_wait_s, then one ERROR; diagnostics ERROR."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from sensor_msgs.msg import JointState
+    from exo_msgs_py import qos, topics
+    from exo_msgs_py.conversions import arrays_to_joint_state
+
+    wait_s = 3.0
+    proc = ros.start('exo_controller', 'joint_controller',
+                     params={'robot': 'rehab4', 'law': 'computed_torque', 'rate_hz': 50.0,
+                             'state_wait_s': wait_s})
+    diags = ros.subscribe(DiagnosticArray, topics.DIAGNOSTICS, qos.DIAGNOSTICS)
+    st = ros.wait_for(lambda: next(iter(_diag_statuses(diags)), None), 30.0, 'diagnostics')
+    assert st.level == Level.ERROR and st.message.startswith('no valid joint state'), st.message
+    log = ros.wait_for(lambda: (lambda t: t if 'no joint state on joint_states for' in t
+                                else None)(proc.log()), 30.0, 'the ERROR after state_wait_s')
+    info = _first_line(log, '[INFO]', 'waiting for the first joint state')
+    error = _first_line(log, '[ERROR]')
+    assert 0 <= info < error, log
+    line = log.splitlines()[error]
+    assert 'no joint state on joint_states for' in line, line
+    assert float(line.split(' for ')[1].split(' s ')[0]) >= wait_s, line
+    assert log.count('[ERROR]') == 1, log
+
+    state_pub = ros.node.create_publisher(JointState, topics.JOINT_STATES, qos.STATE)
+    q = q_mid(rehab4)
+    ros.node.create_timer(0.02, lambda: state_pub.publish(arrays_to_joint_state(
+        list(rehab4.joint_names), q, np.zeros(4),
+        stamp_ns=ros.node.get_clock().now().nanoseconds)))
+    ros.wait_for(lambda: any(s.level == Level.OK and s.values.get('mode') == 'hold'
+                             for s in _diag_statuses(diags)), 30.0, 'hold once states arrive')
+
+
+@pytest.mark.ros
+def test_node_refuses_a_negative_state_wait(ros):
+    proc = ros.start('exo_controller', 'joint_controller',
+                     params={'robot': 'rehab4', 'state_wait_s': -1.0})
+    proc.expect_exit = True
+    assert proc.proc.wait(60) == 2
+    assert 'state_wait_s=-1.0 must be >= 0' in proc.log()

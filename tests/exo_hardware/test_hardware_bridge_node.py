@@ -104,6 +104,12 @@ def test_disabled_start_enable_effort_moves_watchdog_holds_sigterm_exits_clean(r
     n1 = len(states)
     ros.wait_for(lambda: len(states) >= n1 + 15, 30, 'samples in quick stop')
     np.testing.assert_allclose(positions(states), held, atol=2e-3)
+    # restart inhibit after the watchdog's quick stop: enable refused until reset_fault
+    resp = trigger(ros, topics.SRV_ENABLE)
+    assert not resp.success and 'QUICK_STOP' in resp.message and 'reset_fault' in resp.message
+    resp = trigger(ros, topics.SRV_RESET_FAULT)
+    assert resp.success and resp.message == 'reset_fault: QUICK_STOP -> DISABLED', resp.message
+    assert_stays(ros, diags, 'DISABLED')
     zero.active = False
 
     proc.send_signal(signal.SIGTERM)
@@ -155,11 +161,36 @@ def test_malformed_commands_are_rejected_with_diagnostics_and_never_move_the_arm
     for m in states[n0:]:
         np.testing.assert_allclose(m.position, q_hold, atol=5e-3)
     assert proc.returncode is None
-    # the other services: quick stop, disable, reset_fault (no fault: stays disabled)
-    for srv, after in ((topics.SRV_QUICK_STOP, 'QUICK_STOP'), (topics.SRV_DISABLE, 'DISABLED'),
-                       (topics.SRV_RESET_FAULT, 'DISABLED')):
+    # the other services answer the state they reached, and success only when it is the one
+    # they promise; after a quick stop enable is refused until reset_fault
+    for srv, success, says in (
+            (topics.SRV_QUICK_STOP, True, 'ENABLED -> QUICK_STOP'),
+            (topics.SRV_ENABLE, False, 'call reset_fault first'),
+            (topics.SRV_DISABLE, True, 'QUICK_STOP -> DISABLED'),
+            (topics.SRV_RESET_FAULT, True, 'no fault to reset: DISABLED -> DISABLED'),
+            (topics.SRV_QUICK_STOP, False, 'nothing to stop'),
+            (topics.SRV_ENABLE, True, 'DISABLED -> ENABLED'),
+            (topics.SRV_ENABLE, True, 'already ENABLED'),
+            (topics.SRV_RESET_FAULT, False, 'no fault to reset; state stays ENABLED'),
+            (topics.SRV_QUICK_STOP, True, 'ENABLED -> QUICK_STOP'),
+            (topics.SRV_RESET_FAULT, True, 'QUICK_STOP -> DISABLED')):
         resp = trigger(ros, srv)
-        assert resp.success and resp.message.endswith(f'-> {after}'), resp.message
+        assert resp.success is success and says in resp.message, (srv, resp.message)
+    assert_stays(ros, diags, 'DISABLED')
+    resp = trigger(ros, topics.SRV_ENABLE)
+    assert resp.success and resp.message.endswith('DISABLED -> ENABLED'), resp.message
+
+
+def assert_stays(ros, diags, state: str) -> None:
+    """The bridge reports `state` over at least two diagnostics periods (nothing re-enables)."""
+    ros.wait_for(lambda: (statuses(diags, 'hardware_bridge: bridge') or [None])[-1] is not None
+                 and statuses(diags, 'hardware_bridge: bridge')[-1].values.get('state') == state,
+                 30, f'a bridge status saying {state}')
+    diags.clear()
+    ros.wait_for(lambda: len(statuses(diags, 'hardware_bridge: bridge')) >= 3, 30,
+                 'three bridge statuses')
+    seen = {s.values.get('state') for s in statuses(diags, 'hardware_bridge: bridge')}
+    assert seen == {state}, seen
 
 
 def test_cable4_publishes_cable_states_and_takes_tensions(ros):

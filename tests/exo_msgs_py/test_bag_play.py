@@ -56,6 +56,34 @@ def test_play_remapped_at_double_rate_from_an_offset_with_clock(ros, small_bag):
 
 
 @pytest.mark.ros
+def test_clock_runs_at_its_rate_in_wall_time_whatever_the_play_rate(ros, small_bag):
+    """`--clock 100 --rate 0.5`: /clock at 100 Hz of wall time, bag time 5 ms per tick."""
+    import time
+    import numpy as np
+    ticks = []      # (receive time [s, monotonic], bag time [ns])
+    keep = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                      reliability=ReliabilityPolicy.BEST_EFFORT)
+    ros.node.create_subscription(Clock, '/clock', lambda m: ticks.append(
+        (time.monotonic(), m.clock.sec * 1_000_000_000 + m.clock.nanosec)), keep)
+    got = ros.subscribe(JointState, '/joint_states', QOS)
+    play = ros.start('exo_msgs_py', 'bag_play', args=(
+        str(small_bag), '--rate', '0.5', '--clock', '100', '--wait-for-subscribers', '30'))
+    ros.wait_for(lambda: play.returncode is not None, 60.0, 'bag_play to finish')
+    assert play.returncode == 0, play.log()
+    ros.wait_for(lambda: len(got) >= N, 20.0, 'the played messages')
+    assert len(ticks) > 50, f'{len(ticks)} /clock messages'
+    wall = np.array([t for t, _ in ticks])
+    bag = np.array([b for _, b in ticks])
+    hz = (len(ticks) - 1) / (wall[-1] - wall[0])
+    step_ms = np.median(np.diff(bag)) * 1e-6
+    print(f'\n/clock: {len(ticks)} messages at {hz:.1f} Hz wall, bag-time step {step_ms:.2f} ms')
+    assert 80.0 <= hz <= 120.0, hz                   # was 50 Hz: clock_hz scaled by the rate
+    assert 4.0 <= step_ms <= 6.5, step_ms            # 0.5 x 10 ms of bag time per tick
+    assert np.all(np.diff(bag) >= 0)
+    assert T0_NS <= bag[0] and bag[-1] <= T0_NS + (N - 1) * 10_000_000
+
+
+@pytest.mark.ros
 def test_play_loops_as_fast_as_possible_until_stopped(ros, small_bag):
     # keep-all: an endless fast loop outruns a keep-last reader, whose oldest samples drop
     keep_all = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)

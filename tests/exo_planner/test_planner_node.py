@@ -94,6 +94,11 @@ def test_bad_goals_get_a_logged_reason_a_diagnostics_error_and_no_trajectory(ros
          'goal_joint', 'unknown joint names'),
         (probe.pub_path, arrays_to_path([0.0, 1.0], [[1.0, 1.0, 1.0], [1.1, 1.0, 1.0]]),
          'goal_path', 'from the current end point'),
+        # a reachable point, but in a frame the planner does not plan in
+        (probe.pub_point, array_to_point_stamped(robot.end_point(np.array(THETA0)) + 0.01,
+                                                 frame_id='world'), 'goal_point', "frame 'world'"),
+        (probe.pub_path, arrays_to_path([0.0, 1.0], [robot.end_point(np.array(THETA0))] * 2,
+                                        frame_id='map'), 'goal_path', "frame 'map'"),
     ]
     nan_goal = JointState(name=list(robot.joint_names), position=[0.0] * 5 + [float('nan')])
     bad.append((probe.pub_joint, nan_goal, 'goal_joint', 'not finite'))
@@ -108,7 +113,7 @@ def test_bad_goals_get_a_logged_reason_a_diagnostics_error_and_no_trajectory(ros
 
 @pytest.mark.ros
 def test_goals_give_a_validated_trajectory_its_path_and_metrics(ros, robot):
-    ros.start('exo_planner', 'planner', params=PARAMS)
+    proc = ros.start('exo_planner', 'planner', params=PARAMS)
     probe = Probe(ros, robot)
     probe.wait_for_start()
     names = robot.joint_names
@@ -160,6 +165,18 @@ def test_goals_give_a_validated_trajectory_its_path_and_metrics(ros, robot):
     ros.wait_for(lambda: len(probe.trajs) > n_before, 30, 'point trajectory')
     traj = trajectory_to_arrays(probe.trajs[-1], names)
     np.testing.assert_allclose(robot.end_point(traj.positions[-1]), goal, atol=1e-6)
+
+    # an empty frame_id means base_link
+    goal = p0 + [0.02, 0.0, 0.0]
+    n_before = len(probe.trajs)
+    probe.send(probe.pub_point, array_to_point_stamped(goal, frame_id=''), Level.OK, 'goal_point')
+    ros.wait_for(lambda: len(probe.trajs) > n_before, 30, 'point trajectory (empty frame_id)')
+    traj = trajectory_to_arrays(probe.trajs[-1], names)
+    np.testing.assert_allclose(robot.end_point(traj.positions[-1]), goal, atol=1e-6)
+    # one INFO line per accepted goal
+    log = ros.wait_for(lambda: (lambda t: t if t.count('goal_point: planned') >= 2 else None)(
+        proc.log()), 30, 'INFO lines of the planned goals')
+    assert log.count('goal_point: planned') == 2, log
 
 
 @pytest.mark.ros

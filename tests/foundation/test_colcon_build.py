@@ -2,7 +2,9 @@
 
 `ros2 run PKG EXE` looks up share/ament_index/resource_index/packages/PKG under a prefix of
 AMENT_PREFIX_PATH and runs PREFIX/lib/PKG/EXE; this test checks both for every console script,
-then starts one installed executable from the colcon install for a smoke run.
+then starts one installed executable from the colcon install for a smoke run. colcon (and
+rosdep, bloom) only see a ROS package through a package.xml that parses as format 3, so that
+is checked first, with catkin_pkg as they do.
 """
 import configparser
 import os
@@ -13,6 +15,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from catkin_pkg.package import parse_package
 from std_msgs.msg import String
 
 from exo_msgs_py import qos, topics
@@ -40,6 +43,27 @@ def workspace(tmp_path_factory):
     return ws
 
 
+def test_every_package_xml_parses_as_format_3():
+    for pkg in PACKAGES:
+        manifest = parse_package(str(ROOT / pkg / 'package.xml'))   # raises on malformed XML
+        manifest.validate()
+        assert manifest.name == pkg
+        assert manifest.package_format == 3
+        assert [e.content for e in manifest.exports if e.tagname == 'build_type'] == ['ament_python']
+
+
+def test_colcon_lists_every_package_as_ament_python(tmp_path):
+    env = dict(os.environ, COLCON_HOME=str(tmp_path / '.colcon'))
+    result = subprocess.run([str(COLCON), 'list', '--paths', *[str(ROOT / p) for p in PACKAGES]],
+                            cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    listed = {}
+    for line in result.stdout.splitlines():
+        name, _path, kind = line.split('\t')
+        listed[name] = kind
+    assert listed == {pkg: '(ros.ament_python)' for pkg in PACKAGES}, result.stdout
+
+
 def test_every_package_declares_ament_python_and_installs_scripts_to_lib():
     for pkg in PACKAGES:
         assert '<build_type>ament_python</build_type>' in (ROOT / pkg / 'package.xml').read_text()
@@ -61,10 +85,15 @@ def test_colcon_build_lays_out_what_ros2_run_looks_up(workspace):
         for exe in console_scripts(pkg):
             path = install / pkg / 'lib' / pkg / exe
             assert path.is_file() and os.access(path, os.X_OK), f'{path} is not an executable'
-    # the Fast DDS profile every suite process points at (exo_msgs_py.dds) is package data
-    profiles = list(install.glob('exo_msgs_py/lib/python3*/site-packages/exo_msgs_py/'
-                                 'fastdds_udp_user_data.xml'))
-    assert len(profiles) == 1, 'the Fast DDS profile is not installed with exo_msgs_py'
+    # the Fast DDS profiles exo_msgs_py.dds points suite processes at are package data
+    for source in sorted((ROOT / 'exo_msgs_py' / 'exo_msgs_py').glob('*.xml')):
+        profiles = list(install.glob(f'exo_msgs_py/lib/python3*/site-packages/exo_msgs_py/{source.name}'))
+        assert len(profiles) == 1, f'the Fast DDS profile {source.name} is not installed with exo_msgs_py'
+    result = subprocess.run([str(COLCON), 'list'], cwd=workspace, capture_output=True, text=True,
+                            env=dict(os.environ, COLCON_HOME=str(workspace / '.colcon')), timeout=120)
+    assert result.returncode == 0, result.stderr
+    kinds = {line.split('\t')[0]: line.split('\t')[2] for line in result.stdout.splitlines()}
+    assert kinds == {pkg: '(ros.ament_python)' for pkg in PACKAGES}, result.stdout
 
 
 @pytest.mark.slow

@@ -8,10 +8,13 @@ the command rate. A watchdog at `rate_hz` covers lost input: when no valid comma
 (gravity only), or t_min when that is infeasible or no joint state was ever received. A command
 the cables cannot make is sent as gravity plus the largest feasible fraction of the rest.
 
-Never sent: tensions from a stale command (stamp older than `input_timeout_s`), a malformed one
-(unknown or missing names, wrong lengths), a non-finite one, or one that arrives while
-`joint_states` is stale. Every published tension lies within [t_min, t_max]. `diagnostics`
-reports method, feasible, residual, margin, solve time and the mode (command, hold, t_min).
+Start-up: until the first joint state arrives (at most `state_wait_s`), a command is not
+allocated and that is logged once as INFO ("waiting for the first joint state"); after that long
+without one it is an ERROR. Never sent: tensions from a stale command (stamp older than
+`input_timeout_s`), a malformed one (unknown or missing names, wrong lengths), a non-finite one,
+or one that arrives while `joint_states` is stale. Every published tension lies within [t_min,
+t_max]. `diagnostics` reports method, feasible, residual, margin, solve time and the mode
+(command, hold, t_min).
 """
 from __future__ import annotations
 
@@ -25,6 +28,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from exo_msgs_py import qos, topics
+from exo_msgs_py.cli import node_help, wants_help
 from exo_msgs_py.node import spin
 from exo_msgs_py.conversions import (Level, Status, arrays_to_joint_state, joint_state_to_arrays,
                                      statuses_to_diagnostic_array)
@@ -36,6 +40,25 @@ from ..tension import AllocationMethod, AllocationResult, TensionAllocator
 __all__ = ['CableAllocatorNode', 'main']
 
 _NAME = 'cable_allocator'
+
+# name -> (built-in default, description); config/cable_allocator.yaml overrides the defaults
+PARAMETERS = {
+    'robot': ('cable4', 'cable-driven robot model (exo_description name)'),
+    'method': ('min_norm', 'tension allocation: min_norm, min_sum or safety'),
+    't_min': (-1.0, "lower tension bound for every cable [N]; < 0: the robot geometry's "
+                    'tension_min_n'),
+    't_max': (-1.0, "upper tension bound for every cable [N]; < 0: the robot geometry's "
+                    'tension_max_n'),
+    'input_timeout_s': (0.2, 'a command older than this is stale; no valid command (or joint '
+                             'state) for this long -> hold tensions [s]'),
+    'rate_hz': (50.0, 'watchdog rate: how often hold tensions are sent while the input is lost '
+                      '[Hz]'),
+    'diagnostics_rate_hz': (2.0, 'diagnostics publishing rate [Hz]'),
+    'state_wait_s': (5.0, 'start-up: how long to wait for the first joint state before not '
+                          'having one is an ERROR (before: INFO) [s]'),
+}
+_RANGES = {'input_timeout_s': (0.001, 10.0), 'rate_hz': (1.0, 1000.0),
+           'diagnostics_rate_hz': (0.1, 100.0), 'state_wait_s': (0.0, 600.0)}
 
 
 def _config_dir() -> Path:
@@ -54,7 +77,7 @@ class CableAllocatorNode(Node):
         self._declare_parameters()
         p = {name: self.get_parameter(name).value for name in
              ('robot', 'method', 't_min', 't_max', 'input_timeout_s', 'rate_hz',
-              'diagnostics_rate_hz')}
+              'diagnostics_rate_hz', 'state_wait_s')}
         self._validate(p)
         from exo_description.model import load_robot
         self.robot = load_robot(p['robot'])
@@ -65,6 +88,9 @@ class CableAllocatorNode(Node):
             t_min=None if p['t_min'] < 0.0 else p['t_min'],
             t_max=None if p['t_max'] < 0.0 else p['t_max'])
         self.timeout_ns = int(p['input_timeout_s'] * 1e9)
+        self.state_wait_ns = int(p['state_wait_s'] * 1e9)
+        self._started_ns = self._now_ns()
+        self._wait_logged = False
         self.cable_names = tuple(self.robot.cable_names)
         self._q: Optional[np.ndarray] = None
         self._qd: Optional[np.ndarray] = None
@@ -88,35 +114,12 @@ class CableAllocatorNode(Node):
 
     # -- parameters ------------------------------------------------------------------------
     def _declare_parameters(self) -> None:
-        defaults = _load_defaults()
-
-        def desc(text: str, read_only: bool = True, low: Optional[float] = None,
-                 high: Optional[float] = None) -> ParameterDescriptor:
-            d = ParameterDescriptor(description=text, read_only=read_only)
+        for name, default, text in parameter_table():
+            d = ParameterDescriptor(description=text, read_only=True)
+            low, high = _RANGES.get(name, (None, None))
             if low is not None:
                 d.floating_point_range = [FloatingPointRange(from_value=low, to_value=high)]
-            return d
-
-        self.declare_parameter('robot', defaults.get('robot', 'cable4'),
-                               desc('cable-driven robot model (exo_description name)'))
-        self.declare_parameter('method', defaults.get('method', 'min_norm'),
-                               desc('tension allocation: min_norm, min_sum or safety'))
-        self.declare_parameter('t_min', float(defaults.get('t_min', -1.0)),
-                               desc('lower tension bound for every cable [N]; < 0: the robot '
-                                    "geometry's tension_min_n"))
-        self.declare_parameter('t_max', float(defaults.get('t_max', -1.0)),
-                               desc('upper tension bound for every cable [N]; < 0: the robot '
-                                    "geometry's tension_max_n"))
-        self.declare_parameter('input_timeout_s', float(defaults.get('input_timeout_s', 0.2)),
-                               desc('a command older than this is stale; no valid command (or '
-                                    'joint state) for this long -> hold tensions [s]',
-                                    low=0.001, high=10.0))
-        self.declare_parameter('rate_hz', float(defaults.get('rate_hz', 50.0)),
-                               desc('watchdog rate: how often hold tensions are sent while the '
-                                    'input is lost [Hz]', low=1.0, high=1000.0))
-        self.declare_parameter('diagnostics_rate_hz',
-                               float(defaults.get('diagnostics_rate_hz', 2.0)),
-                               desc('diagnostics publishing rate [Hz]', low=0.1, high=100.0))
+            self.declare_parameter(name, default, d)
 
     @staticmethod
     def _validate(p: dict) -> None:
@@ -128,6 +131,8 @@ class CableAllocatorNode(Node):
         for key in ('input_timeout_s', 'rate_hz', 'diagnostics_rate_hz'):
             if not p[key] > 0.0:
                 raise ControllerError(f'{key}={p[key]} must be > 0')
+        if not p['state_wait_s'] >= 0.0:
+            raise ControllerError(f"state_wait_s={p['state_wait_s']} must be >= 0")
 
     # -- callbacks -------------------------------------------------------------------------
     def _now_ns(self) -> int:
@@ -155,6 +160,9 @@ class CableAllocatorNode(Node):
                 if age < -self.timeout_ns:
                     raise MessageError('header.stamp',
                                        f'command is {-age * 1e-9:.3f} s in the future')
+            if self._state_ns is None and now - self._started_ns <= self.state_wait_ns:
+                self._wait_for_first_state()
+                return
             if self._state_ns is None or now - self._state_ns > self.timeout_ns:
                 raise MessageError('joint_states', 'no fresh joint state; cannot allocate')
             result = self.allocator.allocate(self._q, arrays.effort, qd=self._qd)
@@ -183,7 +191,9 @@ class CableAllocatorNode(Node):
                 residual_nm=float('inf') if result is None else result.residual_nm,
                 margin_n=0.0, method=self.allocator.method.value, solve_time_s=0.0,
                 status='no joint state' if result is None else f'hold infeasible ({result.status})')
-        if self._mode not in ('hold', 't_min'):
+        if self._mode == 'waiting':
+            self.get_logger().info(f'no input yet: sending {mode} tensions')
+        elif self._mode not in ('hold', 't_min'):
             self.get_logger().warning(f'input lost for more than {self.timeout_ns * 1e-9} s: '
                                       f'sending {mode} tensions')
         self._send(result, mode, now)
@@ -196,6 +206,17 @@ class CableAllocatorNode(Node):
         self._pub.publish(arrays_to_joint_state(self.cable_names, effort=t, stamp_ns=now))
         self._last = result
         self._mode = mode
+
+    def _wait_for_first_state(self) -> None:
+        """Start-up: a command before the first joint state is not allocated; INFO, not ERROR."""
+        self._rejected += 1
+        self._last_error = 'waiting for the first joint state; command not allocated'
+        if not self._wait_logged:
+            self._wait_logged = True
+            self.get_logger().info(f'waiting for the first joint state on {topics.JOINT_STATES} '
+                                   f'(ERROR after state_wait_s={self.state_wait_ns * 1e-9:g} s); '
+                                   'joint_command is not allocated until then')
+        self._publish_diagnostics(Level.WARN, self._last_error)
 
     def _reject(self, reason: str) -> None:
         self._rejected += 1
@@ -242,7 +263,26 @@ def _load_defaults() -> dict:
     return dict(node.get('ros__parameters', {}))
 
 
+def parameter_table() -> list:
+    """Every parameter as (name, default, description), defaults from cable_allocator.yaml."""
+    defaults = _load_defaults()
+    table = []
+    for name, (default, text) in PARAMETERS.items():
+        value = defaults.get(name, default)
+        table.append((name, float(value) if isinstance(default, float) else value, text))
+    return table
+
+
+def print_help(args=None) -> int:
+    """Usage with every parameter and its default; exit code 0."""
+    path = _config_dir() / 'cable_allocator.yaml'
+    note = f'defaults from {path}' if path.is_file() else 'built-in defaults'
+    return node_help('exo_controller', _NAME, __doc__.split('\n\n')[0], parameter_table(), note)
+
+
 def main(args=None) -> None:
+    if wants_help(args):
+        raise SystemExit(print_help(args))
     spin(CableAllocatorNode, _NAME, args, start_errors=(ExoError, ValueError), exit_code=1)
 
 

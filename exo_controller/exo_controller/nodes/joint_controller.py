@@ -1,18 +1,26 @@
-"""joint_controller node: runs one control law for an arm on a timer at `rate_hz`.
+"""joint_controller node: runs one control law for an arm on every joint state (and on a timer
+at `rate_hz` between states).
 
-Subscribes `joint_states` (STATE), `joint_trajectory` (PLAN), and `goal_point` (GOAL) under
-law vsdh only (otherwise a goal is the planner's, and must not disturb the trajectory followed);
-publishes `joint_command` (COMMAND: effort, or position + velocity for law `position`) and
-`diagnostics`. All per-cycle logic lives in `exo_controller.joint_control.JointControlLoop`;
-this module declares parameters, converts messages and wires topics. Defaults come from
-`config/joint_controller_<robot>.yaml` (installed to share/exo_controller/config); any
-parameter given at start overrides them. Deadlines use a monotonic clock (receive times);
-trajectory header stamps are ROS time and are mapped onto it at receipt.
+Subscribes `joint_states` (STATE), `joint_trajectory` (PLAN), and `goal_point` (GOAL) under law
+vsdh only (otherwise a goal is the planner's, and must not disturb the trajectory followed). A
+goal_point must be in base_link (an empty frame_id means base_link) and reachable within the
+joint limits (the robot's IK); otherwise it is logged, reported as a diagnostics ERROR, and the
+arm holds its measured position (the previous reference is dropped) until a valid goal or
+trajectory arrives. An accepted goal is logged once (INFO). The node publishes `joint_command`
+(COMMAND: effort, or position + velocity for law `position`) and `diagnostics`; before the
+first joint state it publishes no command, and logs INFO (waiting) for `state_wait_s`, then one
+ERROR. All per-cycle
+logic lives in `exo_controller.joint_control.JointControlLoop`; this module declares parameters,
+converts messages and wires topics. Defaults come from `config/joint_controller_<robot>.yaml`
+(installed to share/exo_controller/config); any parameter given at start overrides them.
+Deadlines use a monotonic clock (receive times); trajectory header stamps are ROS time and are
+mapped onto it at receipt.
 """
 from __future__ import annotations
 
 import time
 
+import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped
 from rcl_interfaces.msg import ParameterDescriptor
@@ -21,15 +29,19 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from exo_msgs_py import qos, topics
+from exo_msgs_py.cli import node_help, ros_parameter, wants_help
 from exo_msgs_py.node import spin
 from exo_msgs_py.conversions import (Level, Status, arrays_to_joint_state, joint_state_to_arrays,
                                      point_stamped_to_array, statuses_to_diagnostic_array,
                                      trajectory_to_arrays)
-from exo_msgs_py.errors import ExoError
+from exo_msgs_py.errors import ExoError, MessageError
 
+from exo_description import UnreachableError
+
+from exo_controller.errors import ControllerError
 from exo_controller.joint_control import (PARAMETERS, GoalInput, JointControlLoop, Law, LoopParams,
                                           RejectedInput, StateInput, TrajectoryInput,
-                                          load_defaults)
+                                          config_dir, load_defaults)
 
 # parameter -> description (every parameter of the node, declared in one place)
 DESCRIPTIONS = {
@@ -75,10 +87,54 @@ DESCRIPTIONS = {
                     'rad/s (0 = gains as configured)',
     'command_delay': 'delay from a command to its application [s] used by the prediction '
                      '(< 0: as the bridge measures it, from its diagnostics)',
+    'max_prediction': 'longest prediction [s]: a joint state further behind the command is '
+                      'not extrapolated; no command is sent until a fresh one (the bridge '
+                      'holds the arm by its command deadline)',
     'friction.viscous': "the arm's viscous joint friction per joint [N m s/rad], for the "
                         'prediction',
     'friction.coulomb': "the arm's Coulomb joint friction per joint [N m], for the prediction",
 }
+
+
+_ROBOT_DEFAULT = 'rehab4'
+BASE_FRAME = 'base_link'        # the URDF root of every exo_description robot
+_ROBOT_DESCRIPTION = 'robot name (exo_description)'
+# node-side parameters (not JointControlLoop's): name -> (default, description)
+NODE_PARAMETERS = {
+    'diagnostics_rate_hz': (5.0, 'diagnostics publishing rate [Hz] (changes are published at '
+                                 'once)'),
+    'realtime_priority': (50, 'SCHED_FIFO priority of every thread of this process (1..99; '
+                              '0 = off)'),
+    'state_wait_s': (5.0, 'start-up: no joint state yet is logged as INFO (waiting) for this '
+                          'long, then as ERROR [s]'),
+}
+
+
+def _ros_value(name: str, value):
+    """A default as the ROS parameter type the node declares (lists of floats, floats)."""
+    if isinstance(value, tuple):
+        value = list(value)
+    if isinstance(value, list) and value and isinstance(value[0], (int, float)) \
+            and not isinstance(value[0], bool):
+        return [float(x) for x in value]
+    if isinstance(value, int) and not isinstance(value, bool) and name != 'htf_steps':
+        return float(value)
+    return value
+
+
+def parameter_table(robot_name: str) -> list:
+    """Every parameter as (name, default, description), defaults from the robot's YAML file.
+
+    The node declares exactly these, and `--help` prints them.
+    """
+    defaults = LoopParams()
+    file_defaults = load_defaults(robot_name)
+    table = [('robot', robot_name, _ROBOT_DESCRIPTION)]
+    for name, desc in DESCRIPTIONS.items():
+        table.append((name, _ros_value(name, file_defaults.get(
+            name, getattr(defaults, PARAMETERS[name]))), desc))
+    table += [(name, default, desc) for name, (default, desc) in NODE_PARAMETERS.items()]
+    return table
 
 
 class JointController(Node):
@@ -86,34 +142,21 @@ class JointController(Node):
 
     def __init__(self) -> None:
         super().__init__('joint_controller')
-        ro = ParameterDescriptor(read_only=True, description='robot name (exo_description)')
-        robot_name = self.declare_parameter('robot', 'rehab4', ro).value
+        robot_name = self.declare_parameter(
+            'robot', _ROBOT_DEFAULT, ParameterDescriptor(read_only=True,
+                                                         description=_ROBOT_DESCRIPTION)).value
         from exo_description import load_robot
         self.robot = load_robot(robot_name)
-        defaults = LoopParams()
-        file_defaults = load_defaults(robot_name)
         values = {}
-        for name, desc in DESCRIPTIONS.items():
-            default = file_defaults.get(name, getattr(defaults, PARAMETERS[name]))
-            if isinstance(default, tuple):
-                default = list(default)
-            if isinstance(default, list) and default and isinstance(default[0], (int, float)) \
-                    and not isinstance(default[0], bool):
-                default = [float(x) for x in default]
-            elif isinstance(default, int) and not isinstance(default, bool) and name != 'htf_steps':
-                default = float(default)
+        for name, default, desc in parameter_table(robot_name)[1:]:
             values[name] = self.declare_parameter(
                 name, default, ParameterDescriptor(description=desc, read_only=True,
-                                                   dynamic_typing=True)).value
-        self.declare_parameter('diagnostics_rate_hz', 5.0, ParameterDescriptor(
-            description='diagnostics publishing rate [Hz] (changes are published at once)',
-            read_only=True))
-        self.declare_parameter('realtime_priority', 50, ParameterDescriptor(
-            description='SCHED_FIFO priority of every thread of this process (1..99; 0 = off)',
-            read_only=True))
-        self.params = LoopParams.from_mapping(values)
+                                                   dynamic_typing=name in DESCRIPTIONS)).value
+        self.params = LoopParams.from_mapping({k: v for k, v in values.items()
+                                               if k in DESCRIPTIONS})
         self.loop = JointControlLoop(self.robot, self.params)
         self.names = tuple(self.robot.joint_names)
+        self._q_seed = None        # the latest measured q, the seed of the goal's IK check
         self.cmd_pub = self.create_publisher(JointState, topics.JOINT_COMMAND, qos.COMMAND)
         self.diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.DIAGNOSTICS)
         # depth 1: after a stall only the newest state is worth computing on
@@ -126,6 +169,13 @@ class JointController(Node):
             self.create_subscription(PointStamped, topics.GOAL_POINT, self._on_goal, qos.GOAL)
         self._diag_period_s = 1.0 / max(self.get_parameter('diagnostics_rate_hz').value, 1e-3)
         self._last_diag = (None, None, -1e9)
+        self._state_wait_s = float(self.get_parameter('state_wait_s').value)
+        if not self._state_wait_s >= 0.0:
+            raise ControllerError(f'state_wait_s={self._state_wait_s} must be >= 0')
+        self._started_s = time.monotonic()
+        self._state_heard = False
+        self._wait_logged = None      # None, 'info' or 'error': start-up wait for a state
+        self._last_cycle_s = -1e9
         self.timer = self.create_timer(1.0 / self.params.rate_hz, self._on_timer)
         self.get_logger().info(f'{robot_name}: law {self.params.law} at {self.params.rate_hz} Hz, '
                                f'command_timeout {self.params.command_timeout_s} s')
@@ -137,6 +187,7 @@ class JointController(Node):
 
     def _on_state(self, msg: JointState) -> None:
         now = time.monotonic()
+        self._state_heard = True
         try:
             arr = joint_state_to_arrays(msg, self.names, required=('position',))
         except ExoError as err:
@@ -147,6 +198,8 @@ class JointController(Node):
         stamp_s = (None if stamp_ns == 0 else
                    min(now, stamp_ns * 1e-9 + now - self.get_clock().now().nanoseconds * 1e-9))
         self.loop.set_state(StateInput(arr.position, arr.velocity, now, stamp_s=stamp_s))
+        self._q_seed = arr.position
+        self._cycle()     # on arrival: every command is made from the newest state
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         """The bridge's measured command-to-application delay feeds the prediction."""
@@ -179,17 +232,40 @@ class JointController(Node):
                                    f'{traj.duration_s:.2f} s')
 
     def _on_goal(self, msg: PointStamped) -> None:
+        """A VSDH target: in base_link (empty frame_id = base_link) and reachable, else hold."""
         now = time.monotonic()
         try:
             point = point_stamped_to_array(msg)
+            frame = msg.header.frame_id
+            if frame not in ('', BASE_FRAME):
+                raise MessageError('header.frame_id', f'frame {frame!r} is not {BASE_FRAME!r}, '
+                                   f'the only frame the controller takes (empty = {BASE_FRAME})')
+            q_goal = self.robot.inverse_kinematics(point, q_seed=self._q_seed)
+        except UnreachableError as err:
+            self._reject_goal(f'goal_point {np.round(point, 4).tolist()} m is not reachable '
+                              f'within the joint limits: {err}', now)
+            return
         except ExoError as err:
-            self._reject('reference', err)
+            self._reject_goal(f'goal_point: {err}', now)
             return
         self.loop.set_reference(GoalInput(point, now))
+        self.get_logger().info(f'goal_point accepted: {np.round(point, 4).tolist()} m in '
+                               f'{BASE_FRAME}, reachable (IK q = '
+                               f'{np.round(q_goal, 3).tolist()} rad)')
+
+    def _reject_goal(self, reason: str, now: float) -> None:
+        """Every rejected goal is logged (goals are rare; no throttle); the loop then holds."""
+        self.get_logger().error(f'rejected {reason}; holding')
+        self.loop.set_reference(RejectedInput('reference', reason, now))
 
     # -- the cycle -------------------------------------------------------------------------
     def _on_timer(self) -> None:
-        now = time.monotonic()
+        """Between joint states (a slower bridge, a lost state) the loop still runs at rate_hz."""
+        if time.monotonic() - self._last_cycle_s >= 0.75 / self.params.rate_hz:
+            self._cycle()
+
+    def _cycle(self) -> None:
+        self._last_cycle_s = now = time.monotonic()
         stamp_ns = self.get_clock().now().nanoseconds
         try:
             cmd, statuses = self.loop.step(now)
@@ -213,7 +289,9 @@ class JointController(Node):
         level, message, last_s = self._last_diag
         if head.level == level and head.message == message and now - last_s < self._diag_period_s:
             return
-        if head.level >= Level.WARN and head.message != message:
+        if not self._state_heard and head.message.startswith('no valid joint state'):
+            self._log_state_wait(now, head.message)
+        elif head.level >= Level.WARN and head.message != message:
             # one call site per severity: rclpy refuses a severity change at a throttled site
             if head.level >= Level.ERROR:
                 self.get_logger().error(head.message, throttle_duration_sec=1.0)
@@ -222,6 +300,20 @@ class JointController(Node):
         self._last_diag = (head.level, head.message, now)
         statuses = [Status(s.name, s.level, s.message, self.robot.name, s.values) for s in statuses]
         self.diag_pub.publish(statuses_to_diagnostic_array(statuses, stamp_ns))
+
+    def _log_state_wait(self, now: float, message: str) -> None:
+        """Before any joint state: INFO while within state_wait_s of the start, then one ERROR."""
+        waited = now - self._started_s
+        if waited <= self._state_wait_s:
+            if self._wait_logged is None:
+                self._wait_logged = 'info'
+                self.get_logger().info(f'waiting for the first joint state on '
+                                       f'{topics.JOINT_STATES} (ERROR after state_wait_s='
+                                       f'{self._state_wait_s:g} s)')
+        elif self._wait_logged != 'error':
+            self._wait_logged = 'error'
+            self.get_logger().error(f'no joint state on {topics.JOINT_STATES} for {waited:.1f} s '
+                                    f'(state_wait_s={self._state_wait_s:g}): {message}')
 
 
 def _realtime(node: JointController) -> None:
@@ -232,7 +324,21 @@ def _realtime(node: JointController) -> None:
         f'realtime: {text}')
 
 
+def print_help(args=None) -> int:
+    """Usage with every parameter and its default (for `-p robot:=NAME` if given); exit code 0."""
+    robot_name = ros_parameter(args, 'robot') or _ROBOT_DEFAULT
+    path = config_dir() / f'joint_controller_{robot_name}.yaml'
+    note = (f'defaults for robot {robot_name} from {path}' if path.is_file() else
+            f'no {path.name}: built-in defaults for robot {robot_name}')
+    return node_help('exo_controller', 'joint_controller', __doc__.split('\n\n')[0],
+                     parameter_table(robot_name),
+                     note + '; another robot: --help --ros-args -p robot:=NAME')
+
+
 def main(args=None) -> None:
+    if wants_help(args):
+        raise SystemExit(print_help(args))
+
     def build() -> JointController:
         node = JointController()
         _realtime(node)

@@ -23,12 +23,24 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from exo_description import ModelError, load_robot
 from exo_msgs_py import qos, topics
+from exo_msgs_py.cli import node_help, wants_help
 from exo_msgs_py.node import spin
 from exo_msgs_py.conversions import (Level, Status, joint_state_to_arrays,
                                      statuses_to_diagnostic_array)
 from exo_msgs_py.errors import MessageError
 
-__all__ = ['DescriptionPublisher', 'main', 'build_markers']
+__all__ = ['DescriptionPublisher', 'PARAMETERS', 'main', 'build_markers']
+
+
+# name -> (default, description, read_only)
+PARAMETERS = {
+    'robot': ('rehab4', 'robot name (cable4, industrial6, rehab4) or path of a URDF file', True),
+    'cable_geometry': ('', "cable geometry YAML for a URDF path (empty: the built-in robot's "
+                           'own)', True),
+    'frame_id': ('base_link', 'frame of the markers (the URDF root link)', False),
+    'marker_rate_hz': (30.0, 'highest rate at which joint_states update the markers [Hz]', False),
+    'republish_period_s': (1.0, 'period of republishing the last markers [s] (0: never)', False),
+}
 
 
 def _point(p: np.ndarray) -> Point:
@@ -72,18 +84,9 @@ class DescriptionPublisher(Node):
 
     def __init__(self) -> None:
         super().__init__('description_publisher')
-        self.declare_parameter('robot', 'rehab4', ParameterDescriptor(
-            description='robot name (cable4, industrial6, rehab4) or path of a URDF file',
-            read_only=True))
-        self.declare_parameter('cable_geometry', '', ParameterDescriptor(
-            description='cable geometry YAML for a URDF path (empty: the built-in robot\'s own)',
-            read_only=True))
-        self.declare_parameter('frame_id', 'base_link', ParameterDescriptor(
-            description='frame of the markers (the URDF root link)'))
-        self.declare_parameter('marker_rate_hz', 30.0, ParameterDescriptor(
-            description='highest rate at which joint_states update the markers [Hz]'))
-        self.declare_parameter('republish_period_s', 1.0, ParameterDescriptor(
-            description='period of republishing the last markers [s] (0: never)'))
+        for name, (default, text, read_only) in PARAMETERS.items():
+            self.declare_parameter(name, default, ParameterDescriptor(description=text,
+                                                                      read_only=read_only))
         name = self.get_parameter('robot').value
         geometry = self.get_parameter('cable_geometry').value or None
         self.frame_id = self.get_parameter('frame_id').value
@@ -132,7 +135,15 @@ class DescriptionPublisher(Node):
             self.publish_markers(self.q)
 
 
+def print_help(args=None) -> int:
+    """Usage with every parameter and its default; exit code 0."""
+    return node_help('exo_description', 'description_publisher', __doc__.split('\n\n')[0],
+                     [(name, default, text) for name, (default, text, _) in PARAMETERS.items()])
+
+
 def main(args=None) -> None:
+    if wants_help(args):
+        raise SystemExit(print_help(args))
     spin(DescriptionPublisher, 'description_publisher', args, start_errors=(ModelError,), exit_code=1)
 
 

@@ -33,6 +33,12 @@ dies the bridge holds the arm itself until fresh commands come (sim: position ho
 measured posture with gravity feed-forward; CST drives: gravity torque; cables: a tension hold).
 `joint_states` / `cable_states` are stamped with the instant of the measurement (CAN: when the
 TPDOs arrived), not of the publish.
+
+Services (std_srvs/Trigger, `~/enable`, `~/disable`, `~/quick_stop`, `~/reset_fault`) answer
+success only when the bridge ends in the state they promise (ENABLED, DISABLED, QUICK_STOP,
+DISABLED), else success=False with the reason. Restart inhibit: after a quick stop (service,
+watchdog or hold failure) or a fault, enable is refused until reset_fault, which moves
+QUICK_STOP -> DISABLED and FAULT -> DISABLED; nothing re-enables by itself.
 """
 from __future__ import annotations
 
@@ -53,6 +59,7 @@ from exo_msgs_py import qos, topics
 from exo_msgs_py.errors import ExoError
 from exo_msgs_py.conversions import Level, Status, arrays_to_joint_state, \
     statuses_to_diagnostic_array
+from exo_msgs_py.cli import node_help, ros_parameter, wants_help
 from exo_msgs_py.node import init as ros_init
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.exceptions import InvalidParameterTypeException
@@ -66,7 +73,7 @@ from exo_hardware.backend import ActuatorCommand, ActuatorSample, Backend, Bridg
 from exo_hardware.commands import CommandGate, CommandValidator, cable_limits, joint_limits
 from exo_hardware.errors import CommandError, ConfigError, HardwareError
 from exo_hardware.supervisor import Breach, StopCategory1, Supervisor, SupervisorConfig, \
-    cable_hold_tensions, supervisor_limits
+    cable_hold_tensions, joint_hold_torque, supervisor_limits
 from exo_hardware.watchdog import CommandDeadline, CommandWatchdog, default_deadline_s
 
 PACKAGE = 'exo_hardware'
@@ -121,6 +128,8 @@ def robot_defaults(robot: str) -> dict:
     return flatten(data.get('ros__parameters', {}))
 
 
+_ROBOT_DEFAULT = 'rehab4'
+_ROBOT_DESCRIPTION = 'robot name (exo_description): industrial6, rehab4, cable4'
 # name -> (default, description); robot defaults (YAML) replace the default values.
 PARAMETERS = {
     'mode': ('sim', "backend: 'sim' (physics loopback) or 'can' (EPOS4 drives over CANopen)"),
@@ -164,6 +173,8 @@ PARAMETERS = {
                                      '|velocity| that trip'),
     'supervisor.forecast_cycles': (2, 'horizon of the velocity forecast under an effort '
                                       'command before it is applied, in bridge cycles; 0 = off'),
+    'supervisor.forecast_factor': (1.0, 'the forecast trips at this multiple of the velocity '
+                                        'limit'),
     'supervisor.stop_timeout_s': (1.0, 'stop category 1: disable at rest, or this long [s] '
                                        'after the quick stop at the latest'),
 }
@@ -207,8 +218,13 @@ class HardwareBridge(Node):
             reduced_speed=bool(p['supervisor.reduced_speed']),
             runaway_cycles=int(p['supervisor.runaway_cycles']),
             forecast_s=int(p['supervisor.forecast_cycles']) * self._period_s,
+            forecast_factor=p['supervisor.forecast_factor'],
             stop_timeout_s=p['supervisor.stop_timeout_s'])
-        self.supervisor = Supervisor(supervisor_limits(self.robot, sup), sup, self.robot)
+        # the sim arm's (and the emulated drives' arm's) own friction; real drives: none known
+        friction = ((p['sim.damping'], p['sim.coulomb'])
+                    if p['mode'] == 'sim' or p['emulate'] else (0.0, 0.0))
+        self.supervisor = Supervisor(supervisor_limits(self.robot, sup), sup, self.robot,
+                                     *friction)
         self._stop = StopCategory1(sup)
         self._latched: Optional[dict] = None
         self._supervisor_trips = 0
@@ -265,9 +281,8 @@ class HardwareBridge(Node):
     # -- parameters --------------------------------------------------------------------------
     def _declare_parameters(self) -> None:
         robot = self.declare_parameter(
-            'robot', 'rehab4', ParameterDescriptor(
-                description='robot name (exo_description): industrial6, rehab4, cable4',
-                read_only=True)).value
+            'robot', _ROBOT_DEFAULT, ParameterDescriptor(description=_ROBOT_DESCRIPTION,
+                                                         read_only=True)).value
         defaults = robot_defaults(robot)
         unknown = set(defaults) - set(PARAMETERS) - {'robot'}
         if unknown:
@@ -700,7 +715,8 @@ class HardwareBridge(Node):
                     np.asarray(self.robot.upper))
         lim = self.gate.validator.limits
         if self._hold == 'gravity':
-            effort = self.robot.gravity_torque(q)
+            effort = joint_hold_torque(self.robot, q, np.asarray(joints.velocity, dtype=float),
+                                       self._hold_q)
         else:
             effort = cable_hold_tensions(self.robot, q, np.asarray(joints.velocity, dtype=float),
                                          self._hold_q)
@@ -821,8 +837,31 @@ class HardwareBridge(Node):
         return f'{self.get_name()}: {part}'
 
     # -- services ----------------------------------------------------------------------------
-    def _transition(self, what: str, action, response):
-        before = self.backend.state
+    # Every answer is the truth about the state reached: success only when the bridge ends in
+    # the state the service promises, otherwise the reason. Restart inhibit: after a quick
+    # stop (service, watchdog, hold failure) or a fault, enable is refused until reset_fault.
+    def _answer(self, response, success: bool, message: str):
+        response.success, response.message = success, message
+        if success:     # one call site per severity: rclpy refuses a change at one site
+            self.get_logger().info(message)
+        else:
+            self.get_logger().warn(message)
+        return response
+
+    def _why_not(self, what: str, after: BridgeState) -> str:
+        if after is BridgeState.FAULT:
+            reason = self._latched['message'] if self._latched is not None else \
+                getattr(self.backend, 'fault_reason', None)
+            return (f'the fault stays latched{f" ({reason})" if reason else ""}; call '
+                    'reset_fault')
+        if what == 'quick_stop':
+            return 'not enabled: nothing to stop'
+        if after is BridgeState.QUICK_STOP:
+            return 'quick stop active: call reset_fault, then enable'
+        return f'the backend stayed {after.name}'
+
+    def _transition(self, what: str, action, target: BridgeState, response):
+        before = self.state
         try:
             action()
         except HardwareError as err:
@@ -830,10 +869,11 @@ class HardwareBridge(Node):
             response.message = f'{what} failed in state {before.name}: {err}'
             self.get_logger().error(response.message)
         else:
-            after = self.backend.state
-            response.success = True
-            response.message = f'{what}: {before.name} -> {after.name}'
-            self.get_logger().info(response.message)
+            after = self.state
+            message = f'{what}: {before.name} -> {after.name}'
+            if after is not target:
+                message += f' (not {target.name}: {self._why_not(what, after)})'
+            self._answer(response, after is target, message)
         self.watchdog.disarm()
         self._last_cmd = None
         self._pending, self._effort_born_ns, self._hold = None, None, None
@@ -841,14 +881,19 @@ class HardwareBridge(Node):
         return response
 
     def _srv_enable(self, request, response):
-        if self.state is BridgeState.FAULT:
-            response.success = False
+        state = self.state
+        if state is BridgeState.FAULT:
             why = f' ({self._latched["message"]})' if self._latched is not None else ''
-            response.message = f'state FAULT{why}: call reset_fault first, then enable'
-            self.get_logger().warn(response.message)
-            return response
+            return self._answer(response, False,
+                                f'state FAULT{why}: call reset_fault first, then enable')
+        if state is BridgeState.QUICK_STOP:
+            return self._answer(response, False, 'state QUICK_STOP: restart inhibited after a '
+                                'quick stop; call reset_fault first, then enable')
+        if state is BridgeState.ENABLED:
+            return self._answer(response, True, 'enable: already ENABLED, nothing changed')
         self.supervisor.rearm(self._measured_joints())
-        response = self._transition('enable', self.backend.enable, response)
+        response = self._transition('enable', self.backend.enable, BridgeState.ENABLED,
+                                    response)
         self._apply_fresh_command()
         return response
 
@@ -887,23 +932,38 @@ class HardwareBridge(Node):
         self.watchdog.feed(t, cmd.interface)
 
     def _srv_disable(self, request, response):
-        return self._transition('disable', self.backend.disable, response)
+        return self._transition('disable', self.backend.disable, BridgeState.DISABLED, response)
 
     def _srv_quick_stop(self, request, response):
-        return self._transition('quick_stop', self.backend.quick_stop, response)
+        return self._transition('quick_stop', self.backend.quick_stop, BridgeState.QUICK_STOP,
+                                response)
 
     def _srv_reset_fault(self, request, response):
+        """QUICK_STOP -> DISABLED, FAULT (backend or supervisor latch) -> DISABLED; never enables."""
         if self._stop.active:
-            response.success = False
-            response.message = ('reset_fault refused: the supervisor stop is still under way '
-                                '(quick stop, then disable); call it again in a moment')
-            self.get_logger().warn(response.message)
-            return response
+            return self._answer(response, False, 'reset_fault refused: the supervisor stop is '
+                                'still under way (quick stop, then disable); call it again in '
+                                'a moment')
+        state = self.state
+        if state is BridgeState.DISABLED:
+            return self._answer(response, True, 'reset_fault: no fault to reset: DISABLED -> '
+                                'DISABLED')
+        if state is BridgeState.ENABLED:
+            return self._answer(response, False, 'reset_fault: no fault to reset; state stays '
+                                'ENABLED (disable or quick_stop to stop)')
         latched = self._latched
-        response = self._transition('reset_fault', self.backend.reset_fault, response)
-        if response.success and latched is not None:
-            self._latched = None
-            self.supervisor.rearm(self._measured_joints())
+
+        def reset() -> None:
+            if self.backend.state is BridgeState.QUICK_STOP:
+                self.backend.disable()       # a backend's reset_fault only leaves FAULT
+            elif self.backend.state is BridgeState.FAULT:
+                self.backend.reset_fault()
+            if latched is not None and self.backend.state is not BridgeState.FAULT:
+                self._latched = None
+                self.supervisor.rearm(self._measured_joints())
+
+        response = self._transition('reset_fault', reset, BridgeState.DISABLED, response)
+        if latched is not None and self._latched is None:
             response.message = (f'reset_fault: FAULT (supervisor: {latched["message"]}) -> '
                                 f'{self.state.name}')
             self.get_logger().info(response.message)
@@ -963,7 +1023,30 @@ def _apply_realtime(node: HardwareBridge) -> None:
         node.get_logger().info(f'realtime: {text}')
 
 
+def parameter_table(robot: str) -> list:
+    """Every parameter as (name, default, description), defaults from the robot's YAML file."""
+    defaults = robot_defaults(robot)
+    table = [('robot', robot, _ROBOT_DESCRIPTION)]
+    for name, (default, description) in PARAMETERS.items():
+        value = defaults.get(name, default)
+        table.append((name, [] if isinstance(value, Parameter.Type) else value, description))
+    return table
+
+
+def print_help(args=None) -> int:
+    """Usage with every parameter and its default (for `-p robot:=NAME` if given); exit code 0."""
+    robot = ros_parameter(args, 'robot') or _ROBOT_DEFAULT
+    path = config_dir() / f'hardware_bridge_{robot}.yaml'
+    note = (f'defaults for robot {robot} from {path}' if path.is_file() else
+            f'no {path.name}: built-in defaults for robot {robot}')
+    summary = ' '.join(__doc__.split('\n\n')[:2])
+    return node_help(PACKAGE, 'hardware_bridge', summary, parameter_table(robot),
+                     note + '; another robot: --help --ros-args -p robot:=NAME')
+
+
 def main(args=None) -> int:
+    if wants_help(args):
+        return print_help(args)
     ros_init(args)
     node = None
     code = 0

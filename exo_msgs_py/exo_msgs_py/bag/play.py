@@ -3,7 +3,8 @@
 Schedule: message k with receive time t_k is published at wall time
 T0 + (t_k - t_start) / rate (monotonic clock), where t_start is the bag start plus the start
 offset; `rate=None` publishes as fast as possible. `/clock` (rosgraph_msgs/Clock) carries the
-bag time at `clock_hz` for nodes with use_sim_time. Publishers take the CDR bytes as they are
+bag time for nodes with use_sim_time, published at `clock_hz` in wall-clock time whatever the
+rate (as `ros2 bag play --clock`); as fast as possible, once per 1/clock_hz of bag time. Publishers take the CDR bytes as they are
 (`Publisher.publish(bytes)`), with the recorded reliability and durability.
 """
 from __future__ import annotations
@@ -119,25 +120,28 @@ class Player:
             self.wait_for_subscribers(opt.wait_for_subscribers_s)
         start_ns = self.info.start_ns + int(round(opt.start_offset_s * 1e9))
         clock_period_ns = int(1e9 / opt.clock_hz) if opt.clock_hz > 0.0 else 0
+        clock_period_s = clock_period_ns * 1e-9
         ctx = self.node.context
         while True:
             t0 = time.monotonic()
-            next_clock_ns = start_ns
+            next_clock_s = t0                  # wall clock: /clock at clock_hz whatever the rate
+            next_clock_ns = start_ns           # bag time: as fast as possible
             for topic, _, ts, data in read_messages(self.bag, self.topics, start_ns=start_ns):
                 if opt.rate is not None:
                     target = t0 + (ts - start_ns) * 1e-9 / opt.rate
                     while True:
                         now = time.monotonic()
-                        if self.clock_pub is not None:
+                        if self.clock_pub is not None and now >= next_clock_s:
                             bag_now = start_ns + int((now - t0) * opt.rate * 1e9)
-                            if bag_now >= next_clock_ns:
-                                self._publish_clock(min(bag_now, ts))
-                                next_clock_ns = bag_now + clock_period_ns
+                            self._publish_clock(min(bag_now, ts))
+                            next_clock_s += clock_period_s
+                            if next_clock_s <= now:    # behind by a period: no burst
+                                next_clock_s = now + clock_period_s
                         if now >= target or not rclpy.ok(context=ctx):
                             break
                         wake = target
                         if self.clock_pub is not None:
-                            wake = min(wake, t0 + (next_clock_ns - start_ns) * 1e-9 / opt.rate)
+                            wake = min(wake, next_clock_s)
                         time.sleep(min(max(wake - now, 0.0), 0.05))
                     stats.lateness_s.append(time.monotonic() - target)
                 elif self.clock_pub is not None and ts >= next_clock_ns:

@@ -34,7 +34,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('-m', '--remap', nargs='+', type=_remap, default=[],
                    help='topic remaps OLD:=NEW')
     p.add_argument('--clock', type=float, nargs='?', const=40.0, default=0.0, metavar='HZ',
-                   help='publish /clock at HZ (default 40 when given without a value)')
+                   help='publish /clock at HZ in wall-clock time, whatever --rate (default 40 '
+                        'when given without a value)')
     p.add_argument('--wait-for-subscribers', type=float, default=0.0, metavar='S',
                    help='wait up to S seconds for a subscriber on every topic before playing')
     p.add_argument('--qos-depth', type=int, default=DEFAULT_DEPTH)

@@ -97,7 +97,7 @@ class Recorder(Node):
 def record(output: Path | str, topics: Optional[Sequence[str]] = None, storage: str = 'mcap',
            duration_s: Optional[float] = None, flush_interval_s: float = 0.5,
            flush_bytes: int = 4 * 2**20, depth: int = DEFAULT_DEPTH,
-           args: Optional[list] = None, drain_s: float = 2.0) -> int:
+           args: Optional[list] = None, drain_s: float = 10.0) -> int:
     """Record until `duration_s` has passed or SIGINT/SIGTERM; returns the message count.
 
     On a stop request the messages already queued in the subscriptions are still taken and

@@ -7,8 +7,10 @@ Publishes `joint_trajectory` (positions, velocities, accelerations, time_from_st
 Service `~/plan_circle` (std_srvs/Trigger): ZD-track the circle of the `circle.*` parameters
 (by default through the current end point; paper 000's test path).
 A goal that cannot be planned (no or stale joint state, NaN, unknown joint, outside limits,
-unreachable, path not followable within the limits, infeasible tensions) is logged with its
-reason and reported as a diagnostics ERROR; no trajectory is published for it.
+unreachable, a goal_point or goal_path in a frame other than `frame_id` (base_link; an empty
+frame_id means it), path not followable within the limits, infeasible tensions) is logged
+with its reason and reported as a diagnostics ERROR; no trajectory is published for it. A
+planned goal is logged once (INFO) with its method, points and duration.
 Which method serves which goal: see `exo_planner.planner_core`.
 """
 from __future__ import annotations
@@ -20,6 +22,7 @@ from typing import Optional
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from exo_msgs_py import qos, topics
+from exo_msgs_py.cli import node_help, wants_help
 from exo_msgs_py.node import spin
 from exo_msgs_py.conversions import (Level, Status, arrays_to_path, arrays_to_trajectory,
                                      joint_state_to_arrays, path_to_arrays,
@@ -181,9 +184,10 @@ class PlannerNode(Node):
         return self._q.copy()
 
     def _check_frame(self, frame_id: str, what: str) -> None:
+        """Goals are in the planner's frame (the robot's base_link); empty frame_id means it."""
         if frame_id and frame_id != self.frame_id:
             raise PlannerError(f'{what} is in frame {frame_id!r} but the planner plans in '
-                               f'{self.frame_id!r}')
+                               f'{self.frame_id!r} (an empty frame_id means {self.frame_id!r})')
 
     def _on_path(self, msg: Path) -> None:
         def plan():
@@ -265,7 +269,17 @@ def config_dir() -> FsPath:
     return FsPath(get_package_share_directory('exo_planner')) / 'config'
 
 
+def print_help(args=None) -> int:
+    """Usage with every parameter and its default; exit code 0."""
+    rows = [(name, default, text) for name, (default, text) in PARAMETERS.items()]
+    return node_help('exo_planner', _NAME, __doc__.split('\n\n')[0], rows,
+                     f'built-in defaults; {config_dir() / "planner.yaml"} holds the same values '
+                     'as a --params-file template')
+
+
 def main(args=None) -> None:
+    if wants_help(args):
+        raise SystemExit(print_help(args))
     spin(PlannerNode, _NAME, args, start_errors=(ExoError,), exit_code=2)
 
 
