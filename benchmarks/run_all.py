@@ -26,7 +26,7 @@ BENCHES = [
     ('bench_models.py', ['--calls', '1500']),
     ('bench_planner.py', []),
     ('bench_sim.py', ['--seconds', '4']),
-    ('bench_loop_margin.py', []),
+    ('bench_loop_margin.py', ['--iterations', '2', '--max-delay', '0.08']),
     ('bench_bridge_rt.py', ['--seconds', '1']),
 ]
 

@@ -13,8 +13,9 @@
 #   paper's reading), the spring acting on dx clipped to 0.03 m (at most 24 N of spring force
 #   for a far target: with 0.05 m the reach passed the joint velocity limits, 1.2x at the
 #   elbow), lambda as Arimoto's constraint force (phi decays as a critically damped
-#   second-order system with omega = plane_omega = 45 rad/s, within the loop's delay budget;
-#   0.3 * rate_hz when plane_omega is 0), and a null-space
+#   second-order system with omega = plane_omega = 60 rad/s, i.e. 0.3 * rate_hz; with delay
+#   compensation it holds a 40 ms loop delay, and it pulls the path back into the plane
+#   fastest after a stall), and a null-space
 #   joint spring (10 N m/rad) toward the middle of the joint ranges that steers the self-motion
 #   (the elbow swinging about O-B, which Eq. 19 leaves free: without it Sec. 4.1 ends with
 #   q3 = -71 deg, outside [-45, 75]; with it at (-70, 100, -7, 45) deg, near the paper's
@@ -43,7 +44,7 @@
       stiffness: [800.0, 800.0, 800.0]
       lambda_mode: constraint
       lambda_gain: 50.0
-      plane_omega: 45.0            # [rad/s] within the delay budget (0 = 0.3 rate_hz)
+      plane_omega: 60.0            # [rad/s] (0 = 0.3 rate_hz)
       plane_zeta: 1.0
       spring_saturation: 0.03      # [m]: keeps the reach within the joint velocity limits
       posture_gain: [10.0, 10.0, 10.0, 10.0]

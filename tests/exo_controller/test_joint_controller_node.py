@@ -156,8 +156,8 @@ def test_vsdh_goal_point_through_the_loop_at_1khz(rehab4):
     print(f'loop at 1 kHz: final error {1e3 * err:.3f} mm, max |plane distance| '
           f'{np.max(np.abs(dist)):.2e} m (HTF ramp-in included), peak |tau|/limit {peak:.2f}')
     assert err <= 1e-3 and st[0].level == Level.OK
-    # the plane term decays at plane_omega 45 rad/s (sized for the node loop's delay budget):
-    # about 2e-6 m here, against 1e-10 m in continuous time
+    # the plane term decays at plane_omega 60 rad/s (the node loop's 0.3 * 200 Hz, not 0.3 *
+    # 1 kHz): about 1e-6 m here, against 1e-10 m in continuous time
     assert np.max(np.abs(dist)) <= 5e-6
 
 
