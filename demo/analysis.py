@@ -36,14 +36,17 @@ def _plan_at(run: RunData, stamps_s: np.ndarray):
 
 
 def loop_health(run: RunData, robot_name: str) -> dict:
-    """The loop-health figures of `bands.HEALTH`: the largest |velocity| / URDF limit over the
-    run, and the longest run of consecutive joint_command messages with an effort at the URDF
-    effort limit (the controller clamped it)."""
+    """The loop-health figures of `bands.HEALTH`: the largest |velocity| / URDF limit held for
+    two consecutive joint states (one sample does not count: a CAN drive's velocity jitters when
+    a feedback frame is late, and the bridge's supervisor confirms over two samples too), and
+    the longest run of consecutive joint_command messages with an effort at the URDF effort
+    limit (the controller clamped it)."""
     robot = load_robot(robot_name)
     js = run.joint('joint_states')
     vel_lim = np.asarray(robot.velocity_limit, dtype=float)
-    out = {'max_velocity_ratio': (float(np.max(np.abs(js.velocity) / vel_lim))
-                                  if js.velocity is not None else float('nan'))}
+    ratio = np.abs(js.velocity) / vel_lim if js.velocity is not None else None
+    out = {'max_velocity_ratio': (float(np.max(np.minimum(ratio[1:], ratio[:-1])))
+                                  if ratio is not None and len(ratio) > 1 else float('nan'))}
     longest = 0
     cmd = run.streams.get('joint_command')
     if cmd is not None and cmd.effort is not None:
