@@ -11,7 +11,7 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export RMW_IMPLEMENTATION := rmw_fastrtps_cpp
 PYTEST_ARGS ?=
 
-.PHONY: all venv test demo bench clean
+.PHONY: all venv test stress demo bench clean
 
 all: test
 
@@ -28,6 +28,9 @@ $(STAMP): $(SETUP_FILES)
 
 test: $(STAMP)
 	@$(PY) -m pytest $(PYTEST_ARGS)
+
+stress: $(STAMP)
+	@$(PY) -m pytest -m stress tests/e2e $(PYTEST_ARGS)
 
 demo: $(STAMP)
 	@$(PY) demo/run_demo.py
