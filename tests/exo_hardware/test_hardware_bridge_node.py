@@ -186,10 +186,17 @@ def assert_stays(ros, diags, state: str) -> None:
     ros.wait_for(lambda: (statuses(diags, 'hardware_bridge: bridge') or [None])[-1] is not None
                  and statuses(diags, 'hardware_bridge: bridge')[-1].values.get('state') == state,
                  30, f'a bridge status saying {state}')
+    # only what the bridge published from now on: events of the earlier transitions may still
+    # be on their way to this test's node
+    since_ns = ros.node.get_clock().now().nanoseconds
     diags.clear()
-    ros.wait_for(lambda: len(statuses(diags, 'hardware_bridge: bridge')) >= 3, 30,
+
+    def fresh():
+        return [m for m in diags if m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
+                > since_ns]
+    ros.wait_for(lambda: len(statuses(fresh(), 'hardware_bridge: bridge')) >= 3, 30,
                  'three bridge statuses')
-    seen = {s.values.get('state') for s in statuses(diags, 'hardware_bridge: bridge')}
+    seen = {s.values.get('state') for s in statuses(fresh(), 'hardware_bridge: bridge')}
     assert seen == {state}, seen
 
 
