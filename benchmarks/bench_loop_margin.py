@@ -24,10 +24,7 @@ sys.path.insert(0, str(ROOT / 'demo'))
 import bands  # noqa: E402
 import closed_loop as cl  # noqa: E402
 
-BAND_NAME = {'paper000_circle': 'paper000_circle', 'paper001_vsdh': 'paper001_vsdh_constraint',
-             'paper001_sndf': 'paper001_sndf', 'paper002_cable': 'paper002_min_norm',
-             'paper002_pd_gravity': 'paper002_pd_gravity', 'hold_industrial6': 'hold_industrial6',
-             'hold_rehab4': 'hold_rehab4'}
+BAND_NAME = cl.BAND_NAME
 BEFORE = {'delay_compensation': False, 'delay_budget_s': 0.0}
 BEFORE_VSDH = {'spring_saturation_m': 0.05, 'plane_omega_rad_s': 0.0}
 TARGET_S = 0.040
@@ -35,9 +32,7 @@ TARGET_S = 0.040
 
 def _ok(name: str, dist: cl.Disturbance, overrides: dict) -> tuple:
     res = cl.run(cl.scenarios()[name], dist, **overrides)
-    values = dict(res.figures, saturated_run_cycles=res.figures['saturated_run'],
-                  tensions_within_bounds=True)
-    return not bands.failures(BAND_NAME[name], values), res.figures
+    return not bands.failures(BAND_NAME[name], cl.band_values(res.figures)), res.figures
 
 
 def margin(name: str, overrides: dict, max_delay_s: float, iterations: int) -> float:

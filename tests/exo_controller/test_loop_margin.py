@@ -23,10 +23,7 @@ CONDITIONS = {
     'state_stalls': cl.Disturbance(stall='states'),
     'bridge_stalls': cl.Disturbance(stall='bridge'),
 }
-BAND_NAME = {'paper000_circle': 'paper000_circle', 'paper001_vsdh': 'paper001_vsdh_constraint',
-             'paper001_sndf': 'paper001_sndf', 'paper002_cable': 'paper002_min_norm',
-             'paper002_pd_gravity': 'paper002_pd_gravity', 'hold_industrial6': 'hold_industrial6',
-             'hold_rehab4': 'hold_rehab4'}
+BAND_NAME = cl.BAND_NAME
 
 
 # measured and left open: a frozen bridge cannot stop what its drives do with the last torque
@@ -34,11 +31,6 @@ KNOWN_OUT_OF_BAND = {
     ('paper001_sndf', 'bridge_stalls'): 'computed torque held 100 ms by a frozen bridge while '
                                          'the physics goes on: 1.01x the velocity limit',
 }
-
-
-def _health(figures: dict) -> dict:
-    return dict(figures, saturated_run_cycles=figures['saturated_run'],
-                tensions_within_bounds=True)
 
 
 @pytest.mark.slow
@@ -49,7 +41,7 @@ def test_law_keeps_its_bands_under_delay_and_stalls(scenario, condition, request
         request.applymarker(pytest.mark.xfail(reason=KNOWN_OUT_OF_BAND[scenario, condition],
                                               strict=True))
     res = cl.run(SCENARIOS[scenario], CONDITIONS[condition])
-    failed = bands.failures(BAND_NAME[scenario], _health(res.figures))
+    failed = bands.failures(BAND_NAME[scenario], cl.band_values(res.figures))
     assert not failed, f'{scenario} under {CONDITIONS[condition].label()}: {failed}'
 
 
@@ -57,7 +49,7 @@ def test_without_delay_compensation_the_vsdh_loop_fails_at_40ms():
     """The check can fail: the same loop without prediction leaves its bands at 40 ms."""
     res = cl.run(SCENARIOS['paper001_vsdh'], CONDITIONS['delay_20_20ms'],
                  delay_compensation=False, delay_budget_s=0.0)
-    assert bands.failures('paper001_vsdh_constraint', _health(res.figures))
+    assert bands.failures('paper001_vsdh_constraint', cl.band_values(res.figures))
 
 
 def test_the_offline_loop_is_deterministic():

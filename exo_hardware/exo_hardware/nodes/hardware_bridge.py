@@ -628,6 +628,17 @@ class HardwareBridge(Node):
         return Status(self._diag_name('supervisor'), Level.OK, 'watching', values=values)
 
     # -- applying commands, holding ------------------------------------------------------------
+    def _forecast_trips(self, cmd: ActuatorCommand, joints: Optional[ActuatorSample],
+                        now: float) -> bool:
+        """For an effort command: trip (and say so) if its forecast passes a velocity limit."""
+        if cmd.interface != 'effort':
+            return False
+        tau = self._joint_torque(cmd.effort, joints)
+        breach = self.supervisor.forecast(joints, tau) if tau is not None else None
+        if breach is not None:
+            self._trip(breach, now)
+        return breach is not None
+
     def _apply_commands(self, now: float, now_ns: int, joints: Optional[ActuatorSample]) -> None:
         """Apply the newest live command; hold the arm when the last effort command died."""
         pending, self._pending = self._pending, None
@@ -637,12 +648,8 @@ class HardwareBridge(Node):
             pending = None
         if pending is not None:
             cmd = pending.cmd
-            if cmd.interface == 'effort':
-                tau = self._joint_torque(cmd.effort, joints)
-                breach = self.supervisor.forecast(joints, tau) if tau is not None else None
-                if breach is not None:
-                    self._trip(breach, now)
-                    return
+            if self._forecast_trips(cmd, joints, now):
+                return
             try:
                 applied = self.gate.apply(cmd)
             except HardwareError as err:
@@ -916,11 +923,7 @@ class HardwareBridge(Node):
             if born_ns is None or self.deadline.expired(born_ns,
                                                         self.get_clock().now().nanoseconds):
                 return
-            joints = self._measured_joints()
-            tau = self._joint_torque(cmd.effort, joints)
-            breach = self.supervisor.forecast(joints, tau) if tau is not None else None
-            if breach is not None:
-                self._trip(breach, now)
+            if self._forecast_trips(cmd, self._measured_joints(), now):
                 return
         try:
             self.backend.write(cmd)
