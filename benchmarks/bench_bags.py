@@ -214,7 +214,7 @@ class _NullController:
         pass
 
     def step(self, t_s):
-        from exo_msgs_py.bag.replay import ControllerOutput
+        from exo_controller.replay import ControllerOutput
         if not self._ok:
             return None
         return ControllerOutput(self.joint_names, effort=np.zeros(len(self.joint_names)))
@@ -259,7 +259,7 @@ REPLAY_TARGET_X = 10.0    # bag seconds per wall second (issue 15)
 
 
 def bench_replay(tmp: Path, seconds: float = 20.0) -> None:
-    from exo_msgs_py.bag.replay import controller_from_config, replay_bag
+    from exo_controller.replay import controller_from_config, replay_bag
     bag = tmp / 'replay_in'
     names = _replay_input(bag, seconds)
     base = replay_bag(bag, tmp / 'replay_null', _NullController(names), rate_hz=200.0)

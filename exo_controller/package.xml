@@ -3,7 +3,7 @@
 <package format="3">
   <name>exo_controller</name>
   <version>0.1.0</version>
-  <description>Control laws (VSDH, PD+gravity, computed torque, position streaming), virtual spring-damper, HTF smoothing, cable tension allocation and joint reaction forces; the joint_controller and cable_allocator nodes.</description>
+  <description>Control laws (VSDH, PD+gravity, computed torque, position streaming), virtual spring-damper, HTF smoothing, cable tension allocation and joint reaction forces; the joint_controller and cable_allocator nodes and the offline bag_replay tool.</description>
   <maintainer email="exo-suite@example.org">exo suite team</maintainer>
   <license>Apache-2.0</license>
 
@@ -14,8 +14,11 @@
   <exec_depend>trajectory_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-rosbags-pip</exec_depend>
   <exec_depend>pinocchio</exec_depend>
 
   <!-- osqp, clarabel and canopen have no rosdep key in ros/rosdistro (checked rosdep/python.yaml, 2026-08);

@@ -29,12 +29,13 @@ setup(
     zip_safe=True,
     maintainer='exo suite team',
     maintainer_email='exo-suite@example.org',
-    description='Control laws (VSDH, PD+gravity, computed torque, position streaming), virtual spring-damper, HTF smoothing, cable tension allocation and joint reaction forces; the joint_controller and cable_allocator nodes.',
+    description='Control laws (VSDH, PD+gravity, computed torque, position streaming), virtual spring-damper, HTF smoothing, cable tension allocation and joint reaction forces; the joint_controller and cable_allocator nodes and the offline bag_replay tool.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
             'joint_controller = exo_controller.nodes.joint_controller:main',
             'cable_allocator = exo_controller.nodes.cable_allocator:main',
+            'bag_replay = exo_controller.replay_cli:main',
         ],
     },
 )

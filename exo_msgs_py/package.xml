@@ -3,7 +3,7 @@
 <package format="3">
   <name>exo_msgs_py</name>
   <version>0.1.0</version>
-  <description>Topic names, QoS profiles, numpy-to-message converters and rosbag2 record/replay tools for the exo suite.</description>
+  <description>Topic names, QoS profiles, numpy-to-message converters and rosbag2 record/play/info/repair tools for the exo suite.</description>
   <maintainer email="exo-suite@example.org">exo suite team</maintainer>
   <license>Apache-2.0</license>
 

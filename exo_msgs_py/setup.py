@@ -29,7 +29,7 @@ setup(
     zip_safe=True,
     maintainer='exo suite team',
     maintainer_email='exo-suite@example.org',
-    description='Topic names, QoS profiles, numpy <-> message converters and rosbag2 record/replay tools for the exo suite.',
+    description='Topic names, QoS profiles, numpy <-> message converters and rosbag2 record/play/info/repair tools for the exo suite.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
@@ -37,7 +37,6 @@ setup(
             'bag_play = exo_msgs_py.bag.play_cli:main',
             'bag_info = exo_msgs_py.bag.info_cli:main',
             'bag_repair = exo_msgs_py.bag.repair_cli:main',
-            'bag_replay = exo_msgs_py.bag.replay_cli:main',
         ],
     },
 )

@@ -271,6 +271,12 @@ def load_defaults(robot: str) -> dict:
     return flat
 
 
+# LoopParams fields that shape the loop rather than tune it: read-only at runtime
+RUNTIME_FIXED = frozenset({'law', 'rate_hz', 'lambda_mode', 'vsd_enabled', 'delay_compensation',
+                           'stream_rate_hz'})
+_PARAMETER_OF = {field_name: name for name, field_name in PARAMETERS.items()}
+
+
 def load_loop_params(robot: str, **overrides) -> LoopParams:
     """LoopParams from config/joint_controller_<robot>.yaml, with `overrides` (field names)."""
     return replace(LoopParams.from_mapping(load_defaults(robot)), **overrides)
@@ -375,6 +381,45 @@ class JointControlLoop:
         self._timing_s = -math.inf
         self._timing_values: dict = {}
         self._delay_warning: Optional[str] = None
+
+    # -- runtime tuning ------------------------------------------------------------------
+    def retune(self, params: LoopParams) -> list:
+        """Take new gains and limits between two cycles; returns the changed field names.
+
+        Every value is checked as at start (a bad one raises ControllerInputError naming it and
+        nothing changes); the fields of `RUNTIME_FIXED` cannot change. The reference, the goal's
+        plane, the prediction's history and the timing figures are kept; the output ramps from
+        the last torque to the new law's along HTF, so a new gain makes no torque step.
+        """
+        changed = [f.name for f in fields(LoopParams)
+                   if getattr(params, f.name) != getattr(self.params, f.name)]
+        fixed = [name for name in changed if name in RUNTIME_FIXED]
+        if fixed:
+            raise ControllerInputError(f'{_PARAMETER_OF.get(fixed[0], fixed[0])} is read-only at '
+                                       'runtime (restart the node to change it)')
+        if not changed:
+            return []
+        fresh = JointControlLoop(self.robot, params)
+        self.params = params
+        self.max_frequency_rad_s = fresh.max_frequency_rad_s
+        self.hold_law = fresh.hold_law
+        if self.vsdh is not None:
+            fresh.vsdh.x_d, fresh.vsdh.plane = self.vsdh.x_d, self.vsdh.plane
+            self.vsdh = fresh.vsdh
+        if self.tracker is not None:
+            integral = getattr(self.tracker, 'integral', None)
+            self.tracker = fresh.tracker
+            if integral is not None and hasattr(self.tracker, 'integral'):
+                self.tracker.integral = np.clip(integral, -params.ct_integral_limit_rad_s,
+                                                params.ct_integral_limit_rad_s)
+        if any(name.startswith('vsd_') for name in changed):
+            self.vsd = fresh.vsd
+        if self.predictor is not None:
+            self.predictor.retune(fresh.predictor)
+        self.htf = fresh.htf
+        if self._last_output is not None:
+            self.htf.ramp_from(self._last_output)
+        return changed
 
     # -- inputs --------------------------------------------------------------------------
     def set_state(self, state: StateInput) -> None:

@@ -72,6 +72,12 @@ class StatePredictor:
         self.bias[:] = 0.0
         self._last = None
 
+    def retune(self, other: 'StatePredictor') -> None:
+        """Take `other`'s friction and horizon, keeping this one's history and bias."""
+        self.max_horizon_s = other.max_horizon_s
+        self.viscous, self.coulomb, self._friction = other.viscous, other.coulomb, other._friction
+        self._m_eff_key = None
+
     def observe(self, q, v, stamp_s: float, command_delay_s: float) -> None:
         """A new measurement: update the acceleration bias from the previous one's prediction."""
         last, self._last = self._last, (np.array(q, dtype=float), np.array(v, dtype=float),

@@ -510,3 +510,79 @@ def test_node_refuses_a_negative_state_wait(ros):
     proc.expect_exit = True
     assert proc.proc.wait(60) == 2
     assert 'state_wait_s=-1.0 must be >= 0' in proc.log()
+
+
+# -- runtime tuning -----------------------------------------------------------------------------
+def _tracking_loop(robot, **kw):
+    loop = make_loop(robot, law='pd_gravity', **kw)
+    q = q_mid(robot)
+    traj = JointTrajectoryReference([0.0, 0.3], [q, q + 0.1], np.zeros((2, 4)))
+    loop.step(0.0, StateInput(q, np.zeros(4), 0.0), TrajectoryInput(traj, 0.0, 0.0))
+    for k in range(1, 40):
+        cmd, _ = loop.step(k * DT, StateInput(q, np.zeros(4), k * DT))
+    return loop, q, cmd
+
+
+def test_retune_takes_new_gains_without_a_torque_step(rehab4):
+    from dataclasses import replace
+    loop, q, before = _tracking_loop(rehab4)
+    stiffer = replace(loop.params, pd_kp=tuple(2.0 * k for k in loop.params.pd_kp))
+    assert loop.retune(stiffer) == ['pd_kp']
+    outs = [loop.step(k * DT, StateInput(q, np.zeros(4), k * DT))[0].effort for k in range(40, 60)]
+    reference, _, target = _tracking_loop(rehab4, pd_kp=stiffer.pd_kp)
+    target = reference.step(40 * DT, StateInput(q, np.zeros(4), 40 * DT))[0].effort
+    steps = np.abs(np.diff(np.vstack([before.effort, *outs]), axis=0)).max(axis=1)
+    print(f'largest torque change per cycle after the retune {steps.max():.3f} N m; '
+          f'old -> new law {np.abs(target - before.effort).max():.3f} N m')
+    assert np.abs(target - before.effort).max() > 1.0          # the gain matters here
+    assert steps.max() < 0.5 * np.abs(target - before.effort).max()   # ramped, not stepped
+    np.testing.assert_allclose(outs[-1], target, atol=0.05)    # the new gains are in force
+
+
+def test_retune_rejects_a_bad_value_or_a_structural_field_and_keeps_the_old(rehab4):
+    from dataclasses import replace
+    from exo_controller.errors import ControllerInputError
+    loop, _, _ = _tracking_loop(rehab4)
+    old = loop.params
+    with pytest.raises(ControllerInputError, match='kd'):
+        loop.retune(replace(old, pd_kd=(-1.0, 6.0, 3.0, 3.0)))
+    with pytest.raises(ControllerInputError, match='law is read-only at runtime'):
+        loop.retune(replace(old, law='vsdh'))
+    with pytest.raises(ControllerInputError, match='rate_hz is read-only'):
+        loop.retune(replace(old, rate_hz=500.0))
+    assert loop.params is old and loop.tracker.kd.tolist() == list(old.pd_kd)
+
+
+@pytest.mark.ros
+def test_node_gain_set_at_runtime_is_checked_and_applied(ros, rehab4):
+    """What `ros2 param set /joint_controller pd_gravity.kp ...` does: the SetParameters service."""
+    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+    from rcl_interfaces.srv import GetParameters, SetParameters
+
+    ros.start('exo_controller', 'joint_controller',
+              params={'robot': 'rehab4', 'law': 'pd_gravity'}, name='joint_controller')
+
+    def set_param(name, value):
+        pv = ParameterValue(type=ParameterType.PARAMETER_DOUBLE_ARRAY, double_array_value=value) \
+            if isinstance(value, list) else ParameterValue(type=ParameterType.PARAMETER_STRING,
+                                                           string_value=value)
+        req = SetParameters.Request(parameters=[Parameter(name=name, value=pv)])
+        return ros.call_service(SetParameters, '/joint_controller/set_parameters', req).results[0]
+
+    def get_param(name):
+        req = GetParameters.Request(names=[name])
+        return ros.call_service(GetParameters, '/joint_controller/get_parameters', req).values[0]
+
+    ok = set_param('pd_gravity.kp', [50.0, 50.0, 25.0, 25.0])
+    assert ok.successful, ok.reason
+    assert list(get_param('pd_gravity.kp').double_array_value) == [50.0, 50.0, 25.0, 25.0]
+    bad = set_param('pd_gravity.kd', [-1.0, 6.0, 3.0, 3.0])
+    print('rejected:', bad.reason)
+    assert not bad.successful and 'kd' in bad.reason
+    assert list(get_param('pd_gravity.kd').double_array_value) == [6.0, 6.0, 3.0, 3.0]
+    fixed = set_param('law', 'vsdh')
+    print('read-only:', fixed.reason)
+    assert not fixed.successful and 'read-only' in fixed.reason
+    assert get_param('law').string_value == 'pd_gravity'
+    log = ros.processes[0].log()
+    assert 'retuned at runtime: pd_gravity.kp=' in log and 'parameter change rejected' in log

@@ -21,9 +21,8 @@ NODES = {
     ('exo_planner', 'planner'): ('robot', 'method', 'frame_id', 'gamma', 'circle.radius_m'),
     ('exo_description', 'description_publisher'): ('robot', 'frame_id', 'marker_rate_hz'),
 }
-TOOLS = [('exo_msgs_py', name) for name in
-         ('bag_record', 'bag_play', 'bag_info', 'bag_repair', 'bag_replay')] + \
-    [('exo_planner', 'static_workspace')]
+TOOLS = [('exo_msgs_py', name) for name in ('bag_record', 'bag_play', 'bag_info', 'bag_repair')] + \
+    [('exo_controller', 'bag_replay'), ('exo_planner', 'static_workspace')]
 
 
 def run(package: str, executable: str, *args: str) -> subprocess.CompletedProcess:

@@ -18,12 +18,13 @@ mapped onto it at receipt.
 """
 from __future__ import annotations
 
+import array
 import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped
-from rcl_interfaces.msg import ParameterDescriptor
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
@@ -39,9 +40,9 @@ from exo_msgs_py.errors import ExoError, MessageError
 from exo_description import UnreachableError
 
 from exo_controller.errors import ControllerError
-from exo_controller.joint_control import (PARAMETERS, GoalInput, JointControlLoop, Law, LoopParams,
-                                          RejectedInput, StateInput, TrajectoryInput,
-                                          config_dir, load_defaults)
+from exo_controller.joint_control import (PARAMETERS, RUNTIME_FIXED, GoalInput, JointControlLoop,
+                                          Law, LoopParams, RejectedInput, StateInput,
+                                          TrajectoryInput, config_dir, load_defaults)
 
 # parameter -> description (every parameter of the node, declared in one place)
 DESCRIPTIONS = {
@@ -110,6 +111,18 @@ NODE_PARAMETERS = {
 }
 
 
+# gains and limits `ros2 param set` may change while the node runs; the rest shape the loop
+TUNABLE = frozenset(name for name, field_name in PARAMETERS.items()
+                    if name in DESCRIPTIONS and field_name not in RUNTIME_FIXED)
+
+
+def _plain(value):
+    """A parameter value as LoopParams takes it (ROS arrays arrive as array.array)."""
+    if isinstance(value, (list, tuple, array.array, np.ndarray)):
+        return tuple(value)
+    return value
+
+
 def _ros_value(name: str, value):
     """A default as the ROS parameter type the node declares (lists of floats, floats)."""
     if isinstance(value, tuple):
@@ -149,12 +162,15 @@ class JointController(Node):
         self.robot = load_robot(robot_name)
         values = {}
         for name, default, desc in parameter_table(robot_name)[1:]:
+            tunable = name in TUNABLE
             values[name] = self.declare_parameter(
-                name, default, ParameterDescriptor(description=desc, read_only=True,
-                                                   dynamic_typing=name in DESCRIPTIONS)).value
-        self.params = LoopParams.from_mapping({k: v for k, v in values.items()
-                                               if k in DESCRIPTIONS})
+                name, default, ParameterDescriptor(
+                    description=desc + ('' if tunable else ' (read-only: set at start)'),
+                    read_only=not tunable, dynamic_typing=name in DESCRIPTIONS)).value
+        self._values = {k: _plain(v) for k, v in values.items() if k in DESCRIPTIONS}
+        self.params = LoopParams.from_mapping(self._values)
         self.loop = JointControlLoop(self.robot, self.params)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
         self.names = tuple(self.robot.joint_names)
         self._q_seed = None        # the latest measured q, the seed of the goal's IK check
         self.cmd_pub = self.create_publisher(JointState, topics.JOINT_COMMAND, qos.COMMAND)
@@ -179,6 +195,26 @@ class JointController(Node):
         self.timer = self.create_timer(1.0 / self.params.rate_hz, self._on_timer)
         self.get_logger().info(f'{robot_name}: law {self.params.law} at {self.params.rate_hz} Hz, '
                                f'command_timeout {self.params.command_timeout_s} s')
+
+    # -- runtime tuning ----------------------------------------------------------------
+    def _on_set_parameters(self, params) -> SetParametersResult:
+        """`ros2 param set` of gains and limits: checked as at start, applied between cycles
+        (the executor runs one callback at a time), the torque ramped along HTF."""
+        updates = {p.name: _plain(p.value) for p in params if p.name in DESCRIPTIONS}
+        if not updates:
+            return SetParametersResult(successful=True)
+        values = dict(self._values, **updates)
+        try:
+            candidate = LoopParams.from_mapping(values)
+            changed = self.loop.retune(candidate)
+        except (ExoError, TypeError, ValueError) as err:
+            self.get_logger().warn(f'parameter change rejected, old values kept: {err}')
+            return SetParametersResult(successful=False, reason=str(err))
+        self._values, self.params = values, candidate
+        if changed:
+            self.get_logger().info('retuned at runtime: ' + ', '.join(
+                f'{name}={updates[name]}' for name in updates))
+        return SetParametersResult(successful=True)
 
     # -- inputs ------------------------------------------------------------------------
     def _reject(self, what: str, err: Exception) -> None:

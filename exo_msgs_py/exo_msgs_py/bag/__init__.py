@@ -1,16 +1,15 @@
-"""rosbag2 record, play, info, repair and offline controller replay, built on rosbags.
+"""rosbag2 record, play, info and repair, built on rosbags.
 
 Bags are ordinary rosbag2 bags (metadata version 9, as Jazzy writes; mcap or sqlite3 storage,
-CDR, offered QoS and type hashes per topic). `writer`, `repair`, `info` and `replay` need no
-ROS graph (no rclpy.init, no DDS) and are re-exported here; `record` and `play` hold the ROS
-nodes; `*_cli` are the executables bag_record, bag_play, bag_info, bag_repair, bag_replay.
+CDR, offered QoS and type hashes per topic). `writer`, `repair` and `info` need no ROS graph
+(no rclpy.init, no DDS) and are re-exported here; `record` and `play` hold the ROS nodes;
+`*_cli` are the executables bag_record, bag_play, bag_info, bag_repair. The offline replay
+through a controller, `bag_replay`, lives in the controller package, above this one.
 """
 from .errors import (BagCorruptError, BagError, BagExistsError, BagMetadataMissingError,
                      BagNotFoundError, TopicNotFoundError, UnknownTypeError)
 from .info import BagInfo, TopicInfo, bag_info, format_info, open_bag, read_messages
 from .repair import RepairReport, repair_bag
-from .replay import (ControllerOutput, JointControlLoopAdapter, ReplayController, ReplayResult,
-                     ReplayTopics, controller_from_config, replay_bag)
 from .writer import BagWriter
 
 __all__ = [
@@ -18,6 +17,4 @@ __all__ = [
     'BagMetadataMissingError', 'TopicNotFoundError', 'UnknownTypeError',
     'BagInfo', 'TopicInfo', 'bag_info', 'format_info', 'open_bag', 'read_messages',
     'RepairReport', 'repair_bag', 'BagWriter',
-    'ControllerOutput', 'ReplayController', 'ReplayTopics', 'ReplayResult', 'replay_bag',
-    'JointControlLoopAdapter', 'controller_from_config',
 ]

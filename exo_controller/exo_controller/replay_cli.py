@@ -8,12 +8,14 @@ from typing import Optional
 
 import yaml
 
-from ..errors import ExoError
+from exo_msgs_py.bag.writer import STORAGES
+from exo_msgs_py.errors import ExoError
+
 from .replay import ReplayTopics, controller_from_config, replay_bag
-from .writer import STORAGES
 
 
 def main(args: Optional[list] = None) -> int:
+    """Run `bag_replay` on `args` (default sys.argv[1:]); 0 on success, 1 on an error."""
     p = argparse.ArgumentParser(prog='bag_replay', description=__doc__)
     p.add_argument('bag', help='input bag folder (joint_states and references)')
     p.add_argument('output', help='output bag folder to create (joint_command, cable_command)')

@@ -1,15 +1,15 @@
-"""Offline replay through a controller: deterministic, and the tick/delivery rule holds.
+"""exo_controller.replay: offline replay is deterministic and the tick/delivery rule holds.
 
 The input bag is written here (joint_states at 500 Hz with a deterministic wobble and one
 joint_trajectory); a small PD+gravity controller defined in this file is the oracle: its
 outputs are recomputed independently from the input arrays with the documented rule (tick k
-at t0 + k/rate, inputs with receive time <= tick delivered first).
+at t0 + k/rate, inputs with receive time <= tick delivered first). The suite's own controller
+(cable4 + allocator) runs through `bag_replay` and through `controller_from_config`.
 """
 from __future__ import annotations
 
 import math
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -17,10 +17,13 @@ import pytest
 import yaml
 from rosbags.rosbag2 import Reader
 
-from exo_msgs_py.bag import BagWriter, TopicNotFoundError
-from exo_msgs_py.bag.replay import (ControllerOutput, ReplayTopics, controller_from_config,
+from exo_controller.replay import (ControllerOutput, ReplayTopics, controller_from_config,
                                    replay_bag)
+from exo_description.errors import ModelError
+from exo_description.model import load_robot
+from exo_msgs_py.bag import BagError, BagWriter, TopicNotFoundError
 from exo_msgs_py.bag.types import joint_state_cdr, typestore
+from ros_harness import find_executable
 
 NAMES = ('j1', 'j2')
 KP = np.array([40.0, 25.0])
@@ -28,7 +31,6 @@ KD = np.array([4.0, 2.5])
 MGL = np.array([3.1, 1.2])
 T0_NS = 1_700_000_000_000_000_000
 STATE_HZ = 500.0
-VENV_LIB = Path(sys.executable).parent.parent / 'lib' / 'exo_msgs_py'
 
 
 class PdGravityStep:
@@ -179,22 +181,19 @@ def test_replay_rejects_states_with_wrong_joint_names(tmp_path):
     assert 'unknown joint names' in ctrl.rejected[0][1]
 
 
-def _suite_robot_available() -> bool:
-    try:
-        from exo_controller.joint_control import JointControlLoop  # noqa: F401
-        from exo_controller.tension import TensionAllocator  # noqa: F401
-        from exo_description import load_robot
-        load_robot('cable4')
-    except Exception:  # noqa: BLE001 - the other packages may still be in progress
-        return False
-    return True
+def test_controller_from_config_loads_the_robot_through_exo_description():
+    ctrl, rate_hz = controller_from_config({'robot': 'rehab4', 'controller': {'rate_hz': 250.0}})
+    assert ctrl.loop.robot is load_robot('rehab4') and rate_hz == 250.0
+    assert ctrl.allocator is None
+    with pytest.raises(ModelError, match='no_such_arm'):
+        controller_from_config({'robot': 'no_such_arm'})
+    with pytest.raises(BagError, match='unknown replay configuration keys'):
+        controller_from_config({'robot': 'rehab4', 'gains': {}})
 
 
-@pytest.mark.skipif(not _suite_robot_available(), reason='exo_description/exo_controller not ready')
 @pytest.mark.parametrize('law', ['pd_gravity', 'computed_torque'])
 def test_bag_replay_command_through_the_suite_controller_is_deterministic(tmp_path, law):
     """cable4 + allocator: joint_command and cable_command twice, bit-identical."""
-    from exo_description import load_robot
     robot = load_robot('cable4')
     names = tuple(robot.joint_names)
     T = typestore().types
@@ -223,11 +222,12 @@ def test_bag_replay_command_through_the_suite_controller_is_deterministic(tmp_pa
     config = tmp_path / 'replay.yaml'
     config.write_text(yaml.safe_dump({'robot': 'cable4', 'controller': {'law': law},
                                       'allocator': {'method': 'min_norm'}}))
+    exe = find_executable('exo_controller', 'bag_replay')
     outs = []
     for name in ('a', 'b'):
         if law == 'pd_gravity':   # through the command
-            run = subprocess.run([str(VENV_LIB / 'bag_replay'), str(bag), str(tmp_path / name),
-                                  '-c', str(config)], capture_output=True, text=True, timeout=120)
+            run = subprocess.run([str(exe), str(bag), str(tmp_path / name), '-c', str(config)],
+                                 capture_output=True, text=True, timeout=120)
             assert run.returncode == 0, run.stderr
             print(run.stdout)
         else:                     # through the Python API

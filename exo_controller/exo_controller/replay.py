@@ -8,9 +8,9 @@ before that tick's step. Outputs are written with the tick time as bag timestamp
 stamp, so the same bag and controller configuration give bit-identical output bags.
 
 The controller is anything with the `ReplayController` interface; `JointControlLoopAdapter`
-wraps `exo_controller.joint_control.JointControlLoop` (and optionally an
-`exo_controller.tension.TensionAllocator`), and `controller_from_config` builds that from a
-YAML mapping (robot, controller parameters, allocator).
+wraps `joint_control.JointControlLoop` (and optionally a `tension.TensionAllocator`), and
+`controller_from_config` builds that from a YAML mapping (robot, controller parameters,
+allocator). Bags are read and written with `exo_msgs_py.bag`; no rclpy.init, no DDS.
 """
 from __future__ import annotations
 
@@ -23,13 +23,19 @@ from typing import Any, Mapping, Optional, Protocol, Sequence
 import numpy as np
 from rosbags.serde import SerdeError
 
-from ..conversions import (JointStateArrays, TrajectoryArrays, joint_state_to_arrays,
-                           point_stamped_to_array, trajectory_to_arrays)
-from ..errors import MessageError
-from .errors import BagError, TopicNotFoundError
-from .info import bag_info, read_messages
-from .types import joint_state_cdr, typestore
-from .writer import BagWriter
+from exo_description.model import load_robot
+from exo_msgs_py.bag.errors import BagError, TopicNotFoundError
+from exo_msgs_py.bag.info import bag_info, read_messages
+from exo_msgs_py.bag.types import joint_state_cdr, typestore
+from exo_msgs_py.bag.writer import BagWriter
+from exo_msgs_py.conversions import (JointStateArrays, TrajectoryArrays, joint_state_to_arrays,
+                                     point_stamped_to_array, trajectory_to_arrays)
+from exo_msgs_py.errors import MessageError
+
+from .joint_control import (GoalInput, JointControlLoop, LoopParams, RejectedInput, StateInput,
+                            TrajectoryInput)
+from .reference import JointTrajectoryReference
+from .tension import TensionAllocator
 
 __all__ = ['ControllerOutput', 'ReplayController', 'ReplayTopics', 'ReplayResult',
            'replay_bag', 'JointControlLoopAdapter', 'controller_from_config']
@@ -97,8 +103,8 @@ def replay_bag(bag: Path | str, output: Path | str, controller: ReplayController
                rate_hz: Optional[float] = 200.0, storage: str = 'mcap',
                topics: ReplayTopics = ReplayTopics()) -> ReplayResult:
     """Replay `bag` through `controller`, writing its outputs to the new bag `output`."""
-    from .. import qos as exo_qos
-    from .qos import to_bag_qos
+    from exo_msgs_py import qos as exo_qos        # rclpy.qos: only when a bag is written
+    from exo_msgs_py.bag.qos import to_bag_qos
 
     if rate_hz is not None and not rate_hz > 0.0:
         raise BagError(f'{rate_hz=} must be > 0 (or None: step on every joint state)')
@@ -188,13 +194,10 @@ def replay_bag(bag: Path | str, output: Path | str, controller: ReplayController
 # --- the suite's controller ------------------------------------------------------------------
 
 class JointControlLoopAdapter:
-    """`ReplayController` over exo_controller's `JointControlLoop` (+ `TensionAllocator`)."""
+    """`ReplayController` over a `JointControlLoop` (+ a `TensionAllocator` for cable robots)."""
 
-    def __init__(self, loop: Any, allocator: Any = None) -> None:
-        from exo_controller import joint_control
-        from exo_controller.reference import JointTrajectoryReference
-        self._jc = joint_control
-        self._reference = JointTrajectoryReference
+    def __init__(self, loop: JointControlLoop,
+                 allocator: Optional[TensionAllocator] = None) -> None:
         self.loop = loop
         self.allocator = allocator
         self.joint_names = tuple(loop.names)
@@ -204,18 +207,17 @@ class JointControlLoopAdapter:
 
     def on_joint_state(self, state: JointStateArrays, t_s: float) -> None:
         self._q = state.position
-        self.loop.set_state(self._jc.StateInput(state.position, state.velocity, t_s,
-                                                names=state.names))
+        self.loop.set_state(StateInput(state.position, state.velocity, t_s, names=state.names))
 
     def on_trajectory(self, trajectory: TrajectoryArrays, start_s: float, t_s: float) -> None:
-        ref = self._reference.from_arrays(trajectory)
-        self.loop.set_reference(self._jc.TrajectoryInput(ref, start_s, t_s))
+        ref = JointTrajectoryReference.from_arrays(trajectory)
+        self.loop.set_reference(TrajectoryInput(ref, start_s, t_s))
 
     def on_goal_point(self, point: np.ndarray, t_s: float) -> None:
-        self.loop.set_reference(self._jc.GoalInput(point, t_s))
+        self.loop.set_reference(GoalInput(point, t_s))
 
     def on_rejected(self, what: str, reason: str, t_s: float) -> None:
-        self.loop.set_reference(self._jc.RejectedInput(what, reason, t_s))
+        self.loop.set_reference(RejectedInput(what, reason, t_s))
 
     def step(self, t_s: float) -> Optional[ControllerOutput]:
         cmd, statuses = self.loop.step(t_s)
@@ -230,33 +232,18 @@ class JointControlLoopAdapter:
                                 levels)
 
 
-def _load_robot(name: str):
-    """The exo_description robot model `name` (whatever loader that package exports)."""
-    import importlib
-    for module, attr in (('exo_description', 'load_robot'), ('exo_description.robot', 'load_robot'),
-                         ('exo_description.model', 'load_robot')):
-        try:
-            loader = getattr(importlib.import_module(module), attr)
-        except (ImportError, AttributeError):
-            continue
-        return loader(name)
-    raise BagError(f'cannot load robot {name!r}: exo_description provides no load_robot()')
-
-
-def controller_from_config(config: Mapping[str, Any]) -> tuple:
+def controller_from_config(config: Mapping[str, Any]) -> tuple[JointControlLoopAdapter, float]:
     """(controller, rate_hz) from {robot, controller: {LoopParams fields}, allocator: {...}}."""
-    from exo_controller.joint_control import JointControlLoop, LoopParams
     unknown = sorted(set(config) - {'robot', 'controller', 'allocator', 'topics'})
     if unknown:
         raise BagError(f'unknown replay configuration keys {unknown}; expected robot, '
                        'controller, allocator, topics')
     if 'robot' not in config:
         raise BagError('replay configuration needs a robot (e.g. robot: rehab4)')
-    robot = _load_robot(str(config['robot']))
+    robot = load_robot(str(config['robot']))
     params = LoopParams.from_mapping(dict(config.get('controller') or {}))
     loop = JointControlLoop(robot, params)
     allocator = None
     if config.get('allocator'):
-        from exo_controller.tension import TensionAllocator
         allocator = TensionAllocator(robot, **dict(config['allocator']))
     return JointControlLoopAdapter(loop, allocator), float(params.rate_hz)
