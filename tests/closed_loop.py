@@ -63,6 +63,7 @@ class Disturbance:
     stall: Optional[str] = None     # one of STALL_KINDS
     stall_s: float = 0.1
     stall_every_s: float = 0.5
+    stall_phase_s: float = 0.0      # the stalls start this much earlier in each period
     seed: int = 1
 
     def __post_init__(self) -> None:
@@ -77,7 +78,8 @@ class Disturbance:
             parts.append('random delays')
         if self.stall:
             parts.append(f'{self.stall} stalled {1e3 * self.stall_s:.0f} ms '
-                         f'every {self.stall_every_s:g} s')
+                         f'every {self.stall_every_s:g} s'
+                         + (f' (phase {self.stall_phase_s:g} s)' if self.stall_phase_s else ''))
         return ', '.join(parts) or 'no disturbance'
 
 
@@ -199,9 +201,12 @@ def _stalled(dist: Disturbance, kind: str, t: float) -> Optional[float]:
     """End of the stall of `kind` that covers `t`, or None."""
     if dist.stall != kind:
         return None
-    k = math.floor(t / dist.stall_every_s)
+    shifted = t + dist.stall_phase_s
+    k = math.floor(shifted / dist.stall_every_s)
     start = k * dist.stall_every_s + 0.5 * dist.stall_every_s
-    return start + dist.stall_s if start <= t < start + dist.stall_s else None
+    if start <= shifted < start + dist.stall_s:
+        return start + dist.stall_s - dist.stall_phase_s
+    return None
 
 
 def run(sc: Scenario, dist: Disturbance = Disturbance(), **overrides) -> Result:

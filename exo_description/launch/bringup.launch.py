@@ -20,20 +20,39 @@ zd | sndf | poly_nullspace), `cable_method` (cable_allocator: min_norm | min_sum
 bus), `record` and `bag`. `law`, `method` and `cable_method` left empty keep each node's
 per-robot defaults (the YAML files in each package's share/<package>/config).
 
+Every node is required: if one fails to start or exits (the bridge above all), the whole
+launch shuts down. One owner per goal topic: when the controller's law is vsdh (rehab4's
+default), `goal_point` is the controller's (paper 001's reach without a plan) and the planner
+listens on `planner/goal_point` instead; with any other law `goal_point` is the planner's.
+
 Nothing moves until the bridge is enabled and a goal arrives (goal_point, goal_joint or
 goal_path topics, or the planner's circle):
 
     ros2 service call /hardware_bridge/enable std_srvs/srv/Trigger
     ros2 service call /planner/plan_circle std_srvs/srv/Trigger
 """
+from pathlib import Path
+
+import yaml
+from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.conditions import IfCondition
 from launch.substitutions import LaunchConfiguration, PythonExpression
-from launch_ros.actions import Node
+from exo_description.launching import required_node
 
 RECORD_TOPICS = ['joint_states', 'joint_command', 'cable_command', 'cable_states',
                  'joint_trajectory', 'planned_path', 'diagnostics']
+
+
+def _law(robot: str, law: str) -> str:
+    """The joint_controller's law: the argument, else the robot's default from its YAML."""
+    if law:
+        return law
+    path = Path(get_package_share_directory('exo_controller')) / 'config' / \
+        f'joint_controller_{robot}.yaml'
+    doc = yaml.safe_load(path.read_text())
+    return doc['joint_controller']['ros__parameters']['law']
 
 
 def _nodes(context) -> list:
@@ -51,19 +70,27 @@ def _nodes(context) -> list:
     def given(key: str, param: str) -> dict:
         return dict(robot, **({param: arg[key]} if arg[key] else {}))
 
+    # one owner per goal topic: under law vsdh the controller takes goal_point itself, so the
+    # planner's goal_point moves to planner/goal_point (goal_joint and goal_path stay its own)
+    planner_goal = [('goal_point', 'planner/goal_point')] \
+        if _law(arg['robot'], arg['law']) == 'vsdh' else []
+
     return [
-        Node(package='exo_description', executable='description_publisher',
-             name='description_publisher', parameters=[robot], output='screen'),
-        Node(package='exo_hardware', executable='hardware_bridge', name='hardware_bridge',
-             parameters=[bridge], output='screen'),
-        Node(package='exo_controller', executable='joint_controller', name='joint_controller',
-             parameters=[given('law', 'law')], output='screen'),
-        Node(package='exo_planner', executable='planner', name='planner',
-             parameters=[given('method', 'method')], output='screen'),
-        Node(package='exo_controller', executable='cable_allocator', name='cable_allocator',
-             parameters=[given('cable_method', 'method')], output='screen',
-             condition=IfCondition(
-                 PythonExpression(["'", LaunchConfiguration('robot'), "' == 'cable4'"]))),
+        required_node(package='exo_description', executable='description_publisher',
+                      name='description_publisher', parameters=[robot], output='screen'),
+        required_node(package='exo_hardware', executable='hardware_bridge', name='hardware_bridge',
+                      parameters=[bridge], output='screen'),
+        required_node(package='exo_controller', executable='joint_controller',
+                      name='joint_controller',
+                      parameters=[given('law', 'law')], output='screen'),
+        required_node(package='exo_planner', executable='planner', name='planner',
+                      parameters=[given('method', 'method')], remappings=planner_goal,
+                      output='screen'),
+        required_node(package='exo_controller', executable='cable_allocator',
+                      name='cable_allocator',
+                      parameters=[given('cable_method', 'method')], output='screen',
+                      condition=IfCondition(
+                          PythonExpression(["'", LaunchConfiguration('robot'), "' == 'cable4'"]))),
     ]
 
 
@@ -98,7 +125,7 @@ def generate_launch_description() -> LaunchDescription:
             default_value=PythonExpression(
                 ["'bringup_' + time.strftime('%Y_%m_%d-%H_%M_%S')"], python_modules=['time'])),
         OpaqueFunction(function=_nodes),
-        Node(package='exo_msgs_py', executable='bag_record', name='bag_record',
-             arguments=['-o', LaunchConfiguration('bag'), *RECORD_TOPICS],
-             condition=IfCondition(LaunchConfiguration('record')), output='screen'),
+        required_node(package='exo_msgs_py', executable='bag_record', name='bag_record',
+                      arguments=['-o', LaunchConfiguration('bag'), *RECORD_TOPICS],
+                      condition=IfCondition(LaunchConfiguration('record')), output='screen'),
     ])

@@ -26,7 +26,7 @@ from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument
 from launch.conditions import IfCondition
 from launch.substitutions import LaunchConfiguration, PathJoinSubstitution, PythonExpression
-from launch_ros.actions import Node
+from exo_description.launching import required_node
 from launch_ros.parameter_descriptions import ParameterValue
 from launch_ros.substitutions import FindPackageShare
 
@@ -59,23 +59,25 @@ def generate_launch_description() -> LaunchDescription:
             default_value=PythonExpression(
                 [f"'{SCENARIO}_' + time.strftime('%Y_%m_%d-%H_%M_%S')"],
                 python_modules=['time'])),
-        Node(package='exo_hardware', executable='hardware_bridge', name='hardware_bridge',
-             parameters=[params, {
-                 'can.mode': ParameterValue(can_mode, value_type=str),
-                 'can.interface': ParameterValue(LaunchConfiguration('can.interface'),
-                                                 value_type=str),
-                 'can.channel': ParameterValue(LaunchConfiguration('can.channel'),
-                                               value_type=str),
-                 'emulate': ParameterValue(LaunchConfiguration('emulate'), value_type=bool)}],
-             output='screen'),
-        Node(package='exo_controller', executable='joint_controller', name='joint_controller',
-             parameters=[params, {
-                 'stream_rate_hz': ParameterValue(LaunchConfiguration('stream_rate_hz'),
-                                                  value_type=float)}],
-             output='screen'),
-        Node(package='exo_planner', executable='planner', name='planner',
-             parameters=[params], output='screen'),
-        Node(package='exo_msgs_py', executable='bag_record', name='bag_record',
-             arguments=['-o', LaunchConfiguration('bag'), *RECORD_TOPICS],
-             condition=IfCondition(LaunchConfiguration('record')), output='screen'),
+        required_node(package='exo_hardware', executable='hardware_bridge', name='hardware_bridge',
+                      parameters=[params, {
+                          'can.mode': ParameterValue(can_mode, value_type=str),
+                          'can.interface': ParameterValue(LaunchConfiguration('can.interface'),
+                                                          value_type=str),
+                          'can.channel': ParameterValue(LaunchConfiguration('can.channel'),
+                                                        value_type=str),
+                          'emulate': ParameterValue(LaunchConfiguration('emulate'),
+                                                    value_type=bool)}],
+                      output='screen'),
+        required_node(package='exo_controller', executable='joint_controller',
+                      name='joint_controller',
+                      parameters=[params, {
+                          'stream_rate_hz': ParameterValue(LaunchConfiguration('stream_rate_hz'),
+                                                           value_type=float)}],
+                      output='screen'),
+        required_node(package='exo_planner', executable='planner', name='planner',
+                      parameters=[params], output='screen'),
+        required_node(package='exo_msgs_py', executable='bag_record', name='bag_record',
+                      arguments=['-o', LaunchConfiguration('bag'), *RECORD_TOPICS],
+                      condition=IfCondition(LaunchConfiguration('record')), output='screen'),
     ])

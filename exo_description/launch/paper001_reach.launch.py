@@ -28,7 +28,7 @@ from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument
 from launch.conditions import IfCondition
 from launch.substitutions import LaunchConfiguration, PathJoinSubstitution, PythonExpression
-from launch_ros.actions import Node
+from exo_description.launching import required_node
 from launch_ros.parameter_descriptions import ParameterValue
 from launch_ros.substitutions import FindPackageShare
 
@@ -56,18 +56,19 @@ def generate_launch_description() -> LaunchDescription:
             default_value=PythonExpression(
                 [f"'{SCENARIO}_' + time.strftime('%Y_%m_%d-%H_%M_%S')"],
                 python_modules=['time'])),
-        Node(package='exo_hardware', executable='hardware_bridge', name='hardware_bridge',
-             parameters=[params], output='screen'),
-        Node(package='exo_controller', executable='joint_controller', name='joint_controller',
-             parameters=[params, {
-                 'law': ParameterValue(law, value_type=str),
-                 'vsdh.lambda_mode': ParameterValue(LaunchConfiguration('lambda_mode'),
-                                                    value_type=str)}],
-             output='screen'),
-        Node(package='exo_planner', executable='planner', name='planner',
-             parameters=[params], output='screen',
-             condition=IfCondition(PythonExpression(["'", law, "' != 'vsdh'"]))),
-        Node(package='exo_msgs_py', executable='bag_record', name='bag_record',
-             arguments=['-o', LaunchConfiguration('bag'), *RECORD_TOPICS],
-             condition=IfCondition(LaunchConfiguration('record')), output='screen'),
+        required_node(package='exo_hardware', executable='hardware_bridge', name='hardware_bridge',
+                      parameters=[params], output='screen'),
+        required_node(package='exo_controller', executable='joint_controller',
+                      name='joint_controller',
+                      parameters=[params, {
+                          'law': ParameterValue(law, value_type=str),
+                          'vsdh.lambda_mode': ParameterValue(LaunchConfiguration('lambda_mode'),
+                                                             value_type=str)}],
+                      output='screen'),
+        required_node(package='exo_planner', executable='planner', name='planner',
+                      parameters=[params], output='screen',
+                      condition=IfCondition(PythonExpression(["'", law, "' != 'vsdh'"]))),
+        required_node(package='exo_msgs_py', executable='bag_record', name='bag_record',
+                      arguments=['-o', LaunchConfiguration('bag'), *RECORD_TOPICS],
+                      condition=IfCondition(LaunchConfiguration('record')), output='screen'),
     ])

@@ -20,7 +20,7 @@ from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument
 from launch.conditions import IfCondition
 from launch.substitutions import LaunchConfiguration, PathJoinSubstitution, PythonExpression
-from launch_ros.actions import Node
+from exo_description.launching import required_node
 from launch_ros.parameter_descriptions import ParameterValue
 from launch_ros.substitutions import FindPackageShare
 
@@ -43,17 +43,20 @@ def generate_launch_description() -> LaunchDescription:
             default_value=PythonExpression(
                 [f"'{SCENARIO}_' + time.strftime('%Y_%m_%d-%H_%M_%S')"],
                 python_modules=['time'])),
-        Node(package='exo_hardware', executable='hardware_bridge', name='hardware_bridge',
-             parameters=[params], output='screen'),
-        Node(package='exo_controller', executable='cable_allocator', name='cable_allocator',
-             parameters=[params, {
-                 'method': ParameterValue(LaunchConfiguration('method'), value_type=str)}],
-             output='screen'),
-        Node(package='exo_controller', executable='joint_controller', name='joint_controller',
-             parameters=[params], output='screen'),
-        Node(package='exo_planner', executable='planner', name='planner',
-             parameters=[params], output='screen'),
-        Node(package='exo_msgs_py', executable='bag_record', name='bag_record',
-             arguments=['-o', LaunchConfiguration('bag'), *RECORD_TOPICS],
-             condition=IfCondition(LaunchConfiguration('record')), output='screen'),
+        required_node(package='exo_hardware', executable='hardware_bridge', name='hardware_bridge',
+                      parameters=[params], output='screen'),
+        required_node(package='exo_controller', executable='cable_allocator',
+                      name='cable_allocator',
+                      parameters=[params, {
+                          'method': ParameterValue(LaunchConfiguration('method'),
+                                                   value_type=str)}],
+                      output='screen'),
+        required_node(package='exo_controller', executable='joint_controller',
+                      name='joint_controller',
+                      parameters=[params], output='screen'),
+        required_node(package='exo_planner', executable='planner', name='planner',
+                      parameters=[params], output='screen'),
+        required_node(package='exo_msgs_py', executable='bag_record', name='bag_record',
+                      arguments=['-o', LaunchConfiguration('bag'), *RECORD_TOPICS],
+                      condition=IfCondition(LaunchConfiguration('record')), output='screen'),
     ])

@@ -24,4 +24,16 @@
       </defaultUnicastLocatorList>
     </rtps>
   </participant>
+  <!-- A reliable writer repairs a lost sample only when its next heartbeat tells the reader
+       what it missed; Fast DDS's default period is 3 s, so one datagram dropped by a full
+       receive buffer (a busy or stopped subscriber) delayed a trajectory by 1.5-2.8 s.
+       100 ms bounds that repair; heartbeats go only while samples are unacknowledged. -->
+  <data_writer profile_name="exo_writer" is_default_profile="true">
+    <times>
+      <heartbeatPeriod>
+        <sec>0</sec>
+        <nanosec>100000000</nanosec>
+      </heartbeatPeriod>
+    </times>
+  </data_writer>
 </profiles>

@@ -6,8 +6,10 @@
   every sample; consumers act on the latest value only;
 - `LATEST` is for a consumer that acts on the newest sample only and whose callback is slow
   (e.g. a QP per command): depth 1, so a backlog is dropped instead of worked off late;
-- plans and goals (`joint_trajectory`, `goal_*`, `planned_path`): reliable, transient local so a
-  late controller still gets the plan that is in force;
+- plans (`joint_trajectory`, `planned_path`): reliable, transient local so a late controller
+  still gets the plan that is in force;
+- goals (`goal_*`): reliable, volatile, a short history: a goal is not replayed to a node that
+  starts later (an old goal must not move the arm);
 - the description: reliable, transient local, depth 1 (like robot_state_publisher);
 - diagnostics: reliable, a small history.
 """

@@ -142,6 +142,19 @@ def test_the_interfaces_profile_has_one_udpv4_transport_and_no_builtin_ones():
     assert not locators[0].findtext('f:udpv4/f:address', default='', namespaces=NS)
 
 
+@pytest.mark.parametrize('path', [PROFILE_PATH, INTERFACES_PROFILE_PATH], ids=['loopback',
+                                                                            'interfaces'])
+def test_reliable_writers_repair_a_lost_sample_within_100_ms(path):
+    """A dropped plan is resent at the writer's next heartbeat: the default writer profile sets
+    the period to 100 ms (Fast DDS: 3 s; benchmarks/bench_dds_repair.py measures both)."""
+    root = ET.parse(path).getroot()
+    writers = [w for w in root.findall('f:data_writer', NS) if w.get('is_default_profile') == 'true']
+    assert len(writers) == 1
+    period = writers[0].find('f:times/f:heartbeatPeriod', NS)
+    seconds = int(period.findtext('f:sec', '0', NS)) + int(period.findtext('f:nanosec', '0', NS)) * 1e-9
+    assert 0.0 < seconds <= 0.1
+
+
 @pytest.mark.ros
 @pytest.mark.parametrize('plain', ['publisher', 'recorder'])
 def test_a_process_on_fast_dds_defaults_talks_with_suite_processes(ros, tmp_path, plain):
