@@ -30,7 +30,7 @@ test: $(STAMP)
 	@$(PY) -m pytest $(PYTEST_ARGS)
 
 stress: $(STAMP)
-	@$(PY) -m pytest -m stress tests/e2e $(PYTEST_ARGS)
+	@$(PY) -m pytest tests/e2e -k busy_machine $(PYTEST_ARGS)
 
 demo: $(STAMP)
 	@$(PY) demo/run_demo.py

@@ -35,6 +35,7 @@ from exo_controller.joint_control import (GoalInput, JointControlLoop, StateInpu
 from exo_controller.reference import JointTrajectoryReference
 from exo_description import load_robot
 from exo_hardware.backend import ActuatorCommand
+from exo_hardware.supervisor import cable_hold_tensions, cable_tensions
 from exo_hardware.sim import SimBackend, SimConfig
 
 DEG = math.pi / 180.0
@@ -99,6 +100,7 @@ class Scenario:
     allocator: Optional[str] = None   # cable4: the allocation method
     settle_s: float = 0.3             # hold before the motion starts
     command_deadline_s: float = 0.05  # the bridge holds the arm when the newest torque is older
+    hold_coast_s: float = 0.05        # ... after coasting this long (hardware_bridge hold_coast_s)
     kick_rad_s: float = 0.0           # a push: every joint's velocity changed by this at the start
 
 
@@ -204,9 +206,8 @@ def _stalled(dist: Disturbance, kind: str, t: float) -> Optional[float]:
     shifted = t + dist.stall_phase_s
     k = math.floor(shifted / dist.stall_every_s)
     start = k * dist.stall_every_s + 0.5 * dist.stall_every_s
-    if start <= shifted < start + dist.stall_s:
-        return start + dist.stall_s - dist.stall_phase_s
-    return None
+    end = start + dist.stall_s - dist.stall_phase_s
+    return end if start <= shifted < start + dist.stall_s and end > t else None
 
 
 def run(sc: Scenario, dist: Disturbance = Disturbance(), **overrides) -> Result:
@@ -246,6 +247,8 @@ def run(sc: Scenario, dist: Disturbance = Disturbance(), **overrides) -> Result:
     pending_state = None
     last_cmd = None
     newest_sent = math.inf
+    hold = hold_q = None
+    coast_until = 0.0
     last_cycle = -math.inf
     pending_cmds: list = []
     apply_delays: list = []
@@ -263,19 +266,35 @@ def run(sc: Scenario, dist: Disturbance = Disturbance(), **overrides) -> Result:
             if _stalled(dist, 'bridge', t) is not None:
                 continue
             sim.poll(t)
-            for sent_s, cmd in pending_cmds:
+            if pending_cmds:          # as the bridge: the newest pending command wins
+                sent_s, cmd = pending_cmds[-1]
                 sim.write(cmd)
                 newest_sent = sent_s
+                hold = None
                 if t >= t_enable:
                     apply_delays.append(t - sent_s)
             pending_cmds = []
-            if (sc.command_deadline_s > 0 and t > t_enable and allocator is None
-                    and t - newest_sent > sc.command_deadline_s):
-                # the bridge's command deadline: an expired torque is not applied, the arm held
+            if sc.command_deadline_s > 0 and t > t_enable and \
+                    t - newest_sent > sc.command_deadline_s:
+                # the bridge's command deadline: the arm coasts (no acceleration) for
+                # hold_coast_s, then is held where it is then
                 j = sim.read_joints()
-                sim.write(ActuatorCommand(joint_names, position=j.position,
-                                          effort=robot.gravity_torque(j.position)))
-                newest_sent = math.inf
+                if hold is None:
+                    hold, coast_until = 'coast', t + sc.hold_coast_s
+                if hold == 'coast' and t >= coast_until:
+                    hold, hold_q = 'hold', j.position.copy()
+                if hold == 'coast':
+                    tau = robot.nonlinear_effects(j.position, j.velocity)
+                    sim.write(ActuatorCommand(tuple(robot.cable_names),
+                                              effort=cable_tensions(robot, j.position, tau))
+                              if allocator is not None else ActuatorCommand(joint_names,
+                                                                            effort=tau))
+                elif allocator is not None:
+                    sim.write(ActuatorCommand(tuple(robot.cable_names), effort=cable_hold_tensions(
+                        robot, j.position, j.velocity, hold_q)))
+                else:
+                    sim.write(ActuatorCommand(joint_names, position=hold_q,
+                                              effort=robot.gravity_torque(hold_q)))
             s = sim.read_joints()
             log_t.append(t)
             log_q.append(s.position)
@@ -313,7 +332,8 @@ def run(sc: Scenario, dist: Disturbance = Disturbance(), **overrides) -> Result:
             if pending_state is not None:
                 loop.set_state(replace(pending_state, received_s=t))
                 pending_state = None
-            if apply_delays and (delay_reported_s is None or t - delay_reported_s >= 1.0):
+            if len(apply_delays) >= 20 and (delay_reported_s is None
+                                            or t - delay_reported_s >= 1.0):
                 loop.set_command_delay(float(np.median(apply_delays[-200:])))
                 delay_reported_s = t
             cmd, _ = loop.step(t)
@@ -363,8 +383,7 @@ def figures(sc: Scenario, robot, res: Result, t_motion: float) -> dict:
     if sc.goal_point is not None:
         xd = np.asarray(sc.goal_point)
         out['final_error_mm'] = 1e3 * float(np.linalg.norm(x[-1] - xd))
-        x0 = robot.end_point(np.asarray(sc.q0))
-        normal = np.cross(x0, xd)
+        normal = np.cross(x[0], xd)      # B where the reach starts, as demo/analysis.reach
         out['plane_distance_max_mm'] = 1e3 * float(np.max(np.abs(x @ normal)) / np.linalg.norm(normal))
     elif res.plan is not None:
         times, q_plan, _, _ = res.plan

@@ -10,12 +10,14 @@
 # of the plane O-B-B' throughout (1e-10 m continuous, 1e-7 m at 1 kHz), peak torques <= 0.72
 # of the effort limits:
 #   damping C [N m s/rad], Cartesian stiffness K [N/m] (3 values; 4 values = joint side, the
-#   paper's reading), the spring acting on dx clipped to 0.03 m (at most 24 N of spring force
+#   paper's reading), the spring acting on dx clipped to 0.02 m (at most 16 N of spring force
 #   for a far target: with 0.05 m the reach passed the joint velocity limits, 1.2x at the
-#   elbow), lambda as Arimoto's constraint force (phi decays as a critically damped
-#   second-order system with omega = plane_omega = 60 rad/s, i.e. 0.3 * rate_hz; with delay
-#   compensation it holds a 40 ms loop delay, and it pulls the path back into the plane
-#   fastest after a stall), and a null-space
+#   elbow; 0.02 m keeps it at 0.52x), lambda as Arimoto's constraint force (phi decays as a
+#   critically damped second-order system with omega = plane_omega = 35 rad/s: the rate that
+#   still holds when the command delay the prediction uses is 15 ms short or 20 ms long, in
+#   tests/exo_controller/test_loop_margin.py; 60 rad/s kept the plane to 3 mm instead of
+#   5.8 mm but flailed at 10 ms short, 8.9x the velocity limit; 30 rad/s holds 20 ms short
+#   with the plane at 7.5 mm), and a null-space
 #   joint spring (10 N m/rad) toward the middle of the joint ranges that steers the self-motion
 #   (the elbow swinging about O-B, which Eq. 19 leaves free: without it Sec. 4.1 ends with
 #   q3 = -71 deg, outside [-45, 75]; with it at (-70, 100, -7, 45) deg, near the paper's
@@ -44,9 +46,9 @@
       stiffness: [800.0, 800.0, 800.0]
       lambda_mode: constraint
       lambda_gain: 50.0
-      plane_omega: 60.0            # [rad/s] (0 = 0.3 rate_hz)
+      plane_omega: 35.0            # [rad/s] (0 = 0.3 rate_hz)
       plane_zeta: 1.0
-      spring_saturation: 0.03      # [m]: keeps the reach within the joint velocity limits
+      spring_saturation: 0.02      # [m]: keeps the reach within the joint velocity limits
       posture_gain: [10.0, 10.0, 10.0, 10.0]
     pd_gravity:                    # paper 002 Eq. 11, [N m/rad], [N m s/rad]
       kp: [60.0, 60.0, 30.0, 30.0]

@@ -527,14 +527,15 @@ class JointControlLoop:
         self.timing.add(now_s - self._stamp_s, command_delay)
         delay_warning = self._delay_check(now_s, values)
         if self.predictor is not None and state_fault is None:
-            horizon = now_s + command_delay - self._stamp_s
-            if horizon > self.params.max_prediction_s:
+            if now_s - self._stamp_s > self.params.max_prediction_s:
                 # e.g. this process was stopped: its torques did not act as the history says,
                 # so no extrapolation that far; the bridge holds the arm by its command deadline
                 return None, [Status(STATUS_NAME, Level.WARN,
-                                     f'joint state {1e3 * horizon:.0f} ms behind the command: '
-                                     f'beyond max_prediction {1e3 * self.params.max_prediction_s:.0f}'
-                                     ' ms, no command until a fresh state', values=values)]
+                                     f"joint state {1e3 * (now_s - self._stamp_s):.0f} ms old: beyond "
+                                     f'max_prediction {1e3 * self.params.max_prediction_s:.0f} '
+                                     'ms, no command until a fresh state', values=values)]
+            # a command delay beyond max_prediction (a bridge that stalled) is predicted only
+            # that far: refusing to command would leave no fresh delay to measure
             if self._stamp_s != self._observed_stamp_s:
                 self.predictor.observe(q, v, self._stamp_s, command_delay)
                 self._observed_stamp_s = self._stamp_s

@@ -38,7 +38,8 @@ from .backend import ActuatorSample
 from .errors import ConfigError
 
 __all__ = ['REDUCED_SPEED_M_S', 'SupervisorConfig', 'SupervisorLimits', 'Breach', 'Supervisor',
-           'StopCategory1', 'supervisor_limits', 'cable_hold_tensions', 'joint_hold_torque']
+           'StopCategory1', 'supervisor_limits', 'cable_hold_tensions', 'cable_tensions',
+           'joint_hold_torque']
 
 #: ISO 10218-1 reduced speed (T1) of the tool centre point [m/s].
 REDUCED_SPEED_M_S = 0.25
@@ -420,10 +421,16 @@ def joint_hold_torque(robot, q: np.ndarray, v: np.ndarray, q_hold: np.ndarray,
 def cable_hold_tensions(robot, q: np.ndarray, v: np.ndarray, q_hold: np.ndarray,
                         bandwidth_hz: float = 2.0, pretension: float = 0.1) -> np.ndarray:
     """Cable tensions [N] that hold a cable robot at `q_hold`: `joint_hold_torque` turned into
-    tensions closest to `pretension` * tension_max (least squares through the cable Jacobian),
-    clipped into [0, tension_max]."""
+    tensions by `cable_tensions`."""
     q = np.asarray(q, dtype=float)
-    tau = joint_hold_torque(robot, q, v, q_hold, bandwidth_hz)
+    return cable_tensions(robot, q, joint_hold_torque(robot, q, v, q_hold, bandwidth_hz),
+                          pretension)
+
+
+def cable_tensions(robot, q: np.ndarray, tau: np.ndarray, pretension: float = 0.1) -> np.ndarray:
+    """Cable tensions [N] for joint torques `tau` [N m]: closest to `pretension` * tension_max
+    (least squares through the cable Jacobian), clipped into [0, tension_max]."""
+    q = np.asarray(q, dtype=float)
     t_max = np.asarray(robot.tension_max, dtype=float)
     t0 = pretension * t_max
     J = robot.cable_jacobian(q)

@@ -45,18 +45,13 @@ def _judged(name, run, figures):
     return values
 
 
-# The tracking scenarios with the controller stopped are left out: each 100 ms stop lets the
-# bridge's 50 ms command deadline hold the arm while the plan moves on (ZD circle: about 6 mm
-# against the 5 mm band in 1 of 5 runs; cable4, whose hold is the bridge's tension hold: 2 of
-# 3 runs beyond 0.05 rad); the offline margin test covers controller stalls for every law.
-# VSDH with the controller stopped runs with `make stress` only (marker `stress`): it passed 11
-# runs in a row and then, in a quiet full run, a stop early in the fast phase ended in the
-# bridge's runaway stop (shoulder_rotation saturated 5 cycles after the hold) -- open work.
-STRESSED = [('paper001_vsdh_constraint', 'cpu_hogs'),
-            pytest.param('paper001_vsdh_constraint', 'stop_controller', marks=pytest.mark.stress),
-            ('paper000_xz_pe', 'cpu_hogs'), ('paper002_min_norm', 'cpu_hogs')]
-STRESS_IDS = ['paper001_vsdh_constraint-cpu_hogs', 'paper001_vsdh_constraint-stop_controller',
-              'paper000_xz_pe-cpu_hogs', 'paper002_min_norm-cpu_hogs']
+# every closed loop of the demo under both stresses: two busy processes, and the controller
+# stopped 100 ms every 0.5 s (the bridge's command deadline then lets the arm coast 50 ms and
+# holds it until the controller is back)
+STRESSED = [(name, stress) for name in ('paper001_vsdh_constraint', 'paper000_xz_pe',
+                                        'paper002_min_norm')
+            for stress in ('cpu_hogs', 'stop_controller')]
+STRESS_IDS = [f'{name}-{stress}' for name, stress in STRESSED]
 
 
 @pytest.mark.parametrize('name,stress', STRESSED, ids=STRESS_IDS)

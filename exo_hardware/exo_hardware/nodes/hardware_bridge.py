@@ -73,10 +73,11 @@ from exo_hardware.backend import ActuatorCommand, ActuatorSample, Backend, Bridg
 from exo_hardware.commands import CommandGate, CommandValidator, cable_limits, joint_limits
 from exo_hardware.errors import CommandError, ConfigError, HardwareError
 from exo_hardware.supervisor import Breach, StopCategory1, Supervisor, SupervisorConfig, \
-    cable_hold_tensions, joint_hold_torque, supervisor_limits
+    cable_hold_tensions, cable_tensions, joint_hold_torque, supervisor_limits
 from exo_hardware.watchdog import CommandDeadline, CommandWatchdog, default_deadline_s
 
 PACKAGE = 'exo_hardware'
+_APPLY_DELAY_MIN_SAMPLES = 20
 _REJECTION_SHOWN_S = 2.0
 _MIN_DIAG_GAP_S = 0.05
 _MAX_SAMPLE_AGE_S = 0.5
@@ -161,6 +162,11 @@ PARAMETERS = {
     'command_deadline': (0.0, 'lifetime [s] of an effort or tension command from its header '
                               'stamp (else its arrival); then the bridge holds the arm itself. '
                               '0 = max(5 bridge periods, 0.05 s)'),
+    'hold_coast_s': (0.05, 'after a command deadline in torque mode the arm first coasts this '
+                          'long [s] (gravity and Coriolis compensated: it keeps the velocity it '
+                          'has, no acceleration), then holds where it is; a controller stall '
+                          'shorter than deadline + coast does not stop a tracked motion. 0 = '
+                          'hold at once'),
     'realtime_priority': (50, 'SCHED_FIFO priority of every thread (1..99), memory locked; '
                               '0 = off. Not permitted -> WARN and normal scheduling'),
     'supervisor.position_margin_rad': (0.02, 'margin [rad] inside the URDF position limits; '
@@ -234,6 +240,8 @@ class HardwareBridge(Node):
         self._effort_born_ns: Optional[int] = None
         self._hold: Optional[str] = None
         self._hold_q: Optional[np.ndarray] = None
+        self._coast_s = float(p['hold_coast_s'])
+        self._coast_until_s = 0.0
         self._holds = 0
         self._superseded = 0
         self._ignored_born_ns: Optional[int] = None
@@ -321,6 +329,9 @@ class HardwareBridge(Node):
         if not (math.isfinite(deadline) and (deadline == 0 or deadline >= 1.0 / p['rate_hz'])):
             raise ConfigError(f'command_deadline={deadline!r} s must be 0 (auto) or at least '
                               f'one cycle (1/rate_hz = {1.0 / p["rate_hz"]:.4g} s)')
+        coast = p['hold_coast_s']
+        if not (isinstance(coast, (int, float)) and math.isfinite(coast) and 0 <= coast <= 1.0):
+            raise ConfigError(f'hold_coast_s={coast!r} must be in [0, 1] s')
         prio = p['realtime_priority']
         if isinstance(prio, bool) or not isinstance(prio, int) or not 0 <= prio <= 99:
             raise ConfigError(f'realtime_priority={prio!r} must be an integer in 0..99 (0 = off)')
@@ -476,7 +487,9 @@ class HardwareBridge(Node):
         if self._command_ages_s:     # header stamp -> callback, last 200 commands
             ages = np.asarray(self._command_ages_s) * 1e3
             values.update(age_median_ms=f'{np.median(ages):.1f}', age_max_ms=f'{ages.max():.1f}')
-        if self._apply_delays_s:     # header stamp -> the cycle that applied it, last 200
+        # header stamp -> the cycle that applied it, last 200; reported from 20 on, since the
+        # controller predicts with it (a median of a few, one late after a stall, misleads it)
+        if len(self._apply_delays_s) >= _APPLY_DELAY_MIN_SAMPLES:
             delays = np.asarray(self._apply_delays_s) * 1e3
             values.update(apply_delay_median_ms=f'{np.median(delays):.2f}',
                           apply_delay_p99_ms=f'{np.percentile(delays, 99):.2f}')
@@ -671,14 +684,17 @@ class HardwareBridge(Node):
         if self._hold is None and self._effort_born_ns is not None and \
                 self.deadline.expired(self._effort_born_ns, now_ns):
             self.deadline.missed += 1
-            self._start_hold(joints)
+            self._start_hold(joints, now)
             self.get_logger().warn(
                 f'command deadline: the last effort command is '
                 f'{(now_ns - self._effort_born_ns) * 1e-9:.3f} s old (command_deadline '
                 f'{self.deadline.deadline_s:g} s): holding ({self._hold}) until fresh commands; '
                 f'{self.deadline.missed} missed so far', throttle_duration_sec=1.0)
             self._event(self._command_status(now))
-        elif self._hold in ('gravity', 'tension'):
+        elif self._hold == 'coast' and now >= self._coast_until_s:
+            self._start_hold(joints, now, coast=False)
+            self._event(self._command_status(now))
+        elif self._hold in ('gravity', 'tension', 'coast'):
             self._write_hold(joints)
 
     def _joint_torque(self, effort: np.ndarray, joints: Optional[ActuatorSample]
@@ -689,9 +705,18 @@ class HardwareBridge(Node):
             return None
         return self.robot.cable_jacobian(joints.position) @ np.asarray(effort, dtype=float)
 
-    def _start_hold(self, joints: Optional[ActuatorSample]) -> None:
-        """The last effort command died: hold the arm with what the backend can do."""
-        self._holds += 1
+    def _start_hold(self, joints: Optional[ActuatorSample], now: float,
+                    coast: bool = True) -> None:
+        """The last effort command died: coast for `hold_coast_s`, then hold the arm with what
+        the backend can do, where it is then."""
+        if coast:
+            self._holds += 1
+        if coast and joints is not None and self._coast_s > 0.0 and \
+                np.all(np.isfinite(joints.velocity)):
+            self._hold = 'coast'
+            self._coast_until_s = now + self._coast_s
+            self._write_hold(joints)
+            return
         if joints is None:
             self._hold = 'quick stop'
             self.get_logger().warn('command deadline: no joint measurement to hold on; '
@@ -721,12 +746,14 @@ class HardwareBridge(Node):
         q = np.clip(np.asarray(joints.position, dtype=float), np.asarray(self.robot.lower),
                     np.asarray(self.robot.upper))
         lim = self.gate.validator.limits
-        if self._hold == 'gravity':
-            effort = joint_hold_torque(self.robot, q, np.asarray(joints.velocity, dtype=float),
-                                       self._hold_q)
+        v = np.asarray(joints.velocity, dtype=float)
+        if self._hold == 'coast':
+            tau = self.robot.nonlinear_effects(q, v)     # no acceleration: the arm keeps v
+            effort = cable_tensions(self.robot, q, tau) if self.cable_driven else tau
+        elif self._hold == 'gravity':
+            effort = joint_hold_torque(self.robot, q, v, self._hold_q)
         else:
-            effort = cable_hold_tensions(self.robot, q, np.asarray(joints.velocity, dtype=float),
-                                         self._hold_q)
+            effort = cable_hold_tensions(self.robot, q, v, self._hold_q)
         effort = np.clip(effort, lim.effort_min, lim.effort_max)
         self._write(ActuatorCommand(names=lim.names, effort=effort))
 
