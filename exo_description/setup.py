@@ -24,7 +24,7 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
-    ] + _tree('urdf') + _tree('config') + _tree('launch'),
+    ] + _tree('urdf') + _tree('config') + _tree('launch') + _tree('rviz'),
     install_requires=['setuptools'],
     zip_safe=True,
     maintainer='exo suite team',
