@@ -33,26 +33,15 @@ goal_path topics, or the planner's circle):
 """
 from pathlib import Path
 
-import yaml
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.conditions import IfCondition
 from launch.substitutions import LaunchConfiguration, PythonExpression
-from exo_description.launching import required_node
+from exo_description.launching import controller_law, required_node
 
 RECORD_TOPICS = ['joint_states', 'joint_command', 'cable_command', 'cable_states',
                  'joint_trajectory', 'planned_path', 'diagnostics']
-
-
-def _law(robot: str, law: str) -> str:
-    """The joint_controller's law: the argument, else the robot's default from its YAML."""
-    if law:
-        return law
-    path = Path(get_package_share_directory('exo_controller')) / 'config' / \
-        f'joint_controller_{robot}.yaml'
-    doc = yaml.safe_load(path.read_text())
-    return doc['joint_controller']['ros__parameters']['law']
 
 
 def _nodes(context) -> list:
@@ -73,7 +62,8 @@ def _nodes(context) -> list:
     # one owner per goal topic: under law vsdh the controller takes goal_point itself, so the
     # planner's goal_point moves to planner/goal_point (goal_joint and goal_path stay its own)
     planner_goal = [('goal_point', 'planner/goal_point')] \
-        if _law(arg['robot'], arg['law']) == 'vsdh' else []
+        if controller_law(arg['robot'], arg['law'], Path(get_package_share_directory(
+            'exo_controller')) / 'config') == 'vsdh' else []
 
     return [
         required_node(package='exo_description', executable='description_publisher',

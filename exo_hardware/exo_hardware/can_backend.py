@@ -36,6 +36,7 @@ import time
 from dataclasses import dataclass, field
 from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
+import can
 import canopen
 import numpy as np
 from canopen.sdo import SdoAbortedError, SdoCommunicationError
@@ -223,7 +224,11 @@ class CanBackend(Backend):
             kwargs: Dict[str, Any] = dict(interface=self.interface, channel=self.channel)
             if self.interface != 'socketcan':
                 kwargs['bitrate'] = self.bitrate
-            self.network.connect(**kwargs)
+            try:
+                self.network.connect(**kwargs)
+            except (OSError, can.CanError, ValueError) as err:
+                raise HardwareError(f'cannot open the CAN bus (can.interface={self.interface!r}, '
+                                    f'can.channel={self.channel!r}): {err}') from err
             for drive in self.drives:
                 node = canopen.RemoteNode(drive.node_id, epos4_object_dictionary(drive.node_id))
                 self.network.add_node(node)

@@ -8,6 +8,7 @@ interrupted by the shutdown signal treated as the end it is.
 """
 from __future__ import annotations
 
+import signal
 from typing import Any, Callable, Optional, Sequence, Tuple, Type
 
 import rclpy
@@ -17,7 +18,18 @@ from rclpy.node import Node
 from .dds import configure_environment, describe
 from .errors import ExoError
 
-__all__ = ['init', 'spin']
+__all__ = ['init', 'spin', 'ignore_stop_signals']
+
+
+def ignore_stop_signals() -> None:
+    """From here on SIGINT and SIGTERM are ignored: a process that is already shutting down
+    (closing its backend, flushing a bag) finishes that instead of dying half-way when a second
+    signal comes (`ros2 launch` signals every process again as each required one exits)."""
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        try:
+            signal.signal(sig, signal.SIG_IGN)
+        except ValueError:      # not the main thread: leave the handlers alone
+            pass
 
 
 def init(args: Optional[Sequence[str]] = None, **kwargs: Any) -> None:
@@ -47,6 +59,7 @@ def spin(factory: Callable[[], Node], name: str, args: Optional[Sequence[str]] =
         if rclpy.ok():
             raise
     finally:
+        ignore_stop_signals()
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()

@@ -42,3 +42,13 @@ def test_bringup_moves_the_planner_off_goal_point_under_vsdh():
                           for k in c.keywords))
     assert any(k.arg == 'remappings' for k in planner.keywords)
     assert "('goal_point', 'planner/goal_point')" in ast.unparse(tree)
+
+
+def test_bringups_default_law_comes_from_the_controllers_yaml():
+    """bringup without law:= reads the robot's default (the YAML files start with '/**')."""
+    from exo_description.launching import controller_law
+    config = LAUNCH.parents[1] / 'exo_controller' / 'config'
+    assert controller_law('rehab4', '', config) == 'vsdh'
+    assert controller_law('cable4', '', config) == 'computed_torque'
+    assert controller_law('industrial6', '', config) == 'computed_torque'
+    assert controller_law('rehab4', 'pd_gravity', config) == 'pd_gravity'

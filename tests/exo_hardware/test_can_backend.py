@@ -458,3 +458,13 @@ def test_cst_torque_beyond_the_current_limit_is_clipped(make):
     wait_for(lambda: e.torque_command() != 0.0, what='the torque applied')
     assert e.torque_command() == pytest.approx(peak, rel=1e-3)
     assert peak == pytest.approx(72.0)
+
+
+def test_a_bus_that_cannot_be_opened_is_one_error_naming_interface_and_channel():
+    """No such SocketCAN interface (or none in this kernel): a HardwareError the bridge prints
+    as one line, not a traceback from python-can."""
+    backend = CanBackend(six('CST'), interface='socketcan', channel='exo_no_such_can9')
+    with pytest.raises(HardwareError, match=r"cannot open the CAN bus \(can.interface="
+                                            r"'socketcan', can.channel='exo_no_such_can9'\)"):
+        backend.open()
+    backend.close()

@@ -194,9 +194,17 @@ def assert_stays(ros, diags, state: str) -> None:
     def fresh():
         return [m for m in diags if m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
                 > since_ns]
-    ros.wait_for(lambda: len(statuses(fresh(), 'hardware_bridge: bridge')) >= 3, 30,
-                 'three bridge statuses')
-    seen = {s.values.get('state') for s in statuses(fresh(), 'hardware_bridge: bridge')}
+    def current():
+        # an array's last bridge status is the state when it was published; the ones before it
+        # can be events of earlier transitions that waited for the next publish
+        out = []
+        for msg in fresh():
+            bridge = statuses([msg], 'hardware_bridge: bridge')
+            if bridge:
+                out.append(bridge[-1].values.get('state'))
+        return out
+    ros.wait_for(lambda: len(current()) >= 3, 30, 'three bridge statuses')
+    seen = set(current())
     assert seen == {state}, seen
 
 

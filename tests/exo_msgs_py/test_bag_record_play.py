@@ -138,3 +138,32 @@ def test_record_with_a_duration_stops_by_itself_with_a_complete_bag(ros, tmp_pat
     assert rec.returncode == 0, rec.log()
     info = bag_info(bag)
     assert info.storage == 'mcap' and info.message_count == 0 and info.topics == ()
+
+
+@pytest.mark.ros
+def test_sigint_with_a_live_publisher_ends_the_recording_at_the_signal(ros, tmp_path):
+    """Ctrl-C records what was received before it and stops: a publisher still sending at
+    500 Hz neither keeps the recorder running nor adds messages after the signal."""
+    import signal
+    import time
+
+    bag = tmp_path / 'ctrl_c'
+    pub = start_publisher(ros.env, tmp_path / 'pub.log', '--rate-hz', '500')
+    rec = ros.start('exo_msgs_py', 'bag_record', args=('joint_states', '-o', str(bag)))
+    try:
+        ros.wait_for(lambda: "Subscribed to topic '/joint_states'" in rec.log(), 30.0,
+                     'the recorder to subscribe')
+        ros.wait_for(lambda: (bag / 'ctrl_c.mcap').is_file()
+                     and (bag / 'ctrl_c.mcap').stat().st_size > 20000, 30.0, 'data in the bag')
+        sent_ns = time.time_ns()
+        rec.send_signal(signal.SIGINT)
+        ros.wait_for(lambda: rec.returncode is not None, 30.0, 'the recorder to exit')
+        exited_s = (time.time_ns() - sent_ns) * 1e-9
+    finally:
+        stop_publisher(pub, tmp_path / 'pub.log')
+    assert rec.returncode == 0, rec.log()
+    last_ns = max(t for _, _, t in read_seqs(bag))
+    print(f'recorder exited {exited_s:.2f} s after SIGINT; last message received '
+          f'{(last_ns - sent_ns) * 1e-3:.0f} us after it')
+    assert last_ns <= sent_ns + 200_000_000      # signal delivery, not 10 s of drain
+    assert exited_s < 5.0

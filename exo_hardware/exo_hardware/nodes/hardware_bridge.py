@@ -60,7 +60,7 @@ from exo_msgs_py.errors import ExoError
 from exo_msgs_py.conversions import Level, Status, arrays_to_joint_state, \
     statuses_to_diagnostic_array
 from exo_msgs_py.cli import node_help, ros_parameter, wants_help
-from exo_msgs_py.node import init as ros_init
+from exo_msgs_py.node import ignore_stop_signals, init as ros_init
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.exceptions import InvalidParameterTypeException
 from rclpy.executors import ExternalShutdownException
@@ -1094,6 +1094,7 @@ def main(args=None) -> int:
             raise
         # a signal shut the context down while the executor was between waits: a clean stop
     finally:
+        ignore_stop_signals()
         if node is not None:
             try:
                 node.destroy_node()

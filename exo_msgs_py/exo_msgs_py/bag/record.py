@@ -49,6 +49,7 @@ class Recorder(Node):
         self._recording: dict = {}
         self._skipped: set = set()
         self.received = 0
+        self.stop_ns: Optional[int] = None   # set on a stop request (the receive clock)
         self.create_timer(discovery_period_s, self._discover)
         self.create_timer(min(0.1, writer.flush_interval_s / 4.0), writer.maybe_flush)
         self._discover()
@@ -85,7 +86,10 @@ class Recorder(Node):
             write = self.writer.write
 
             def on_message(data: bytes, info: dict, conn=conn) -> None:
-                write(conn, info.get('received_timestamp') or time.time_ns(), data)
+                received_ns = info.get('received_timestamp') or time.time_ns()
+                if self.stop_ns is not None and received_ns > self.stop_ns:
+                    return             # arrived after the stop request: not part of the run
+                write(conn, received_ns, data)
                 self.received += 1
 
             self._recording[name] = self.create_subscription(
@@ -100,13 +104,14 @@ def record(output: Path | str, topics: Optional[Sequence[str]] = None, storage: 
            args: Optional[list] = None, drain_s: float = 10.0) -> int:
     """Record until `duration_s` has passed or SIGINT/SIGTERM; returns the message count.
 
-    On a stop request the messages already queued in the subscriptions are still taken and
-    written (for up to `drain_s`, until 50 ms pass without one), then the bag is closed.
+    On a stop request the messages received before it and still queued in the subscriptions
+    are taken and written (for up to `drain_s`, until 50 ms pass without one); what arrives after
+    the request is not recorded, so a live publisher cannot keep the recorder running.
     """
     stop = []
 
     def request_stop(signum, _frame) -> None:
-        stop.append(signum)
+        stop.append(time.time_ns())       # the clock of the DDS receive timestamps
 
     previous = {sig: signal.signal(sig, request_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
@@ -126,6 +131,7 @@ def record(output: Path | str, topics: Optional[Sequence[str]] = None, storage: 
         deadline = None if duration_s is None else time.monotonic() + duration_s
         while not stop and rclpy.ok() and (deadline is None or time.monotonic() < deadline):
             executor.spin_once(timeout_sec=0.05)
+        node.stop_ns = stop[0] if stop else time.time_ns()
         now = last = time.monotonic()
         drain_end, seen = now + drain_s, node.received
         while rclpy.ok() and now < drain_end and now - last < 0.05:
