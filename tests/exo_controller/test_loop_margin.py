@@ -60,29 +60,21 @@ KNOWN_OUT_OF_BAND = {
 }
 
 
+# condition -> (what the loop does to the messages, LoopParams the controller runs with)
+CASES = {**{name: (dist, {}) for name, dist in CONDITIONS.items()}, **MISESTIMATED}
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize('condition', list(CONDITIONS))
+@pytest.mark.parametrize('condition', list(CASES))
 @pytest.mark.parametrize('scenario', list(BAND_NAME))
 def test_law_keeps_its_bands_under_delay_and_stalls(scenario, condition, request):
     if (scenario, condition) in KNOWN_OUT_OF_BAND:
         request.applymarker(pytest.mark.xfail(reason=KNOWN_OUT_OF_BAND[scenario, condition],
                                               strict=True))
-    res = cl.run(SCENARIOS[scenario], CONDITIONS[condition])
-    failed = bands.failures(BAND_NAME[scenario], cl.band_values(res.figures))
-    assert not failed, f'{scenario} under {CONDITIONS[condition].label()}: {failed}'
-
-
-@pytest.mark.slow
-@pytest.mark.parametrize('condition', list(MISESTIMATED))
-@pytest.mark.parametrize('scenario', list(BAND_NAME))
-def test_law_keeps_its_bands_when_the_command_delay_is_misestimated(scenario, condition, request):
-    if (scenario, condition) in KNOWN_OUT_OF_BAND:
-        request.applymarker(pytest.mark.xfail(reason=KNOWN_OUT_OF_BAND[scenario, condition],
-                                              strict=True))
-    dist, overrides = MISESTIMATED[condition]
+    dist, overrides = CASES[condition]
     res = cl.run(SCENARIOS[scenario], dist, **overrides)
     failed = bands.failures(BAND_NAME[scenario], cl.band_values(res.figures))
-    assert not failed, f'{scenario} under {condition}: {failed}'
+    assert not failed, f'{scenario} under {dist.label()} {overrides or ""}: {failed}'
 
 
 def test_without_delay_compensation_the_vsdh_loop_fails_at_40ms():
