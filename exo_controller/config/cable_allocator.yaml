@@ -8,3 +8,4 @@ cable_allocator:
     input_timeout_s: 0.2     # stale command / lost input after this long [s]
     rate_hz: 50.0            # watchdog rate: hold tensions are re-sent this often while input is lost
     diagnostics_rate_hz: 2.0
+    realtime_priority: 50    # SCHED_FIFO, as the controller and the bridge: it is in the cable arm's loop

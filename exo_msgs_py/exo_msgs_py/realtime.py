@@ -15,7 +15,7 @@ import os
 from pathlib import Path
 from typing import List, Tuple
 
-__all__ = ['apply', 'HOW_TO_ALLOW', 'MCL_CURRENT', 'MCL_FUTURE']
+__all__ = ['apply', 'apply_logged', 'HOW_TO_ALLOW', 'MCL_CURRENT', 'MCL_FUTURE']
 
 MCL_CURRENT = 1
 MCL_FUTURE = 2
@@ -82,4 +82,11 @@ def apply(priority: int, lock_memory: bool = True) -> str:
     text += ', memory locked' if lock_memory and not memory else ''
     if problems:
         return f'WARNING: {text}, but {"; ".join(problems)}; {HOW_TO_ALLOW}'
+    return text
+
+
+def apply_logged(logger, priority: int) -> str:
+    """`apply(priority)` for a built node, its outcome logged on `logger` (WARN if refused)."""
+    text = apply(int(priority))
+    (logger.warn if text.startswith('WARNING') else logger.info)(f'realtime: {text}')
     return text

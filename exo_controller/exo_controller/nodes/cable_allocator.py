@@ -27,7 +27,7 @@ from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from exo_msgs_py import qos, topics
+from exo_msgs_py import qos, realtime, topics
 from exo_msgs_py.cli import node_help, wants_help
 from exo_msgs_py.node import spin
 from exo_msgs_py.conversions import (Level, Status, arrays_to_joint_state, joint_state_to_arrays,
@@ -56,6 +56,9 @@ PARAMETERS = {
     'diagnostics_rate_hz': (2.0, 'diagnostics publishing rate [Hz]'),
     'state_wait_s': (5.0, 'start-up: how long to wait for the first joint state before not '
                           'having one is an ERROR (before: INFO) [s]'),
+    'realtime_priority': (50, 'SCHED_FIFO priority of every thread of this process (1..99; '
+                              '0 = off): the allocator is in the cable arm\'s torque loop, at the '
+                              'priority of the controller and the bridge'),
 }
 _RANGES = {'input_timeout_s': (0.001, 10.0), 'rate_hz': (1.0, 1000.0),
            'diagnostics_rate_hz': (0.1, 100.0), 'state_wait_s': (0.0, 600.0)}
@@ -75,9 +78,7 @@ class CableAllocatorNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__(_NAME, **kwargs)
         self._declare_parameters()
-        p = {name: self.get_parameter(name).value for name in
-             ('robot', 'method', 't_min', 't_max', 'input_timeout_s', 'rate_hz',
-              'diagnostics_rate_hz', 'state_wait_s')}
+        p = {name: self.get_parameter(name).value for name in PARAMETERS}
         self._validate(p)
         from exo_description.model import load_robot
         self.robot = load_robot(p['robot'])
@@ -133,6 +134,10 @@ class CableAllocatorNode(Node):
                 raise ControllerError(f'{key}={p[key]} must be > 0')
         if not p['state_wait_s'] >= 0.0:
             raise ControllerError(f"state_wait_s={p['state_wait_s']} must be >= 0")
+        prio = p['realtime_priority']
+        if isinstance(prio, bool) or not isinstance(prio, int) or not 0 <= prio <= 99:
+            raise ControllerError(f'realtime_priority={prio!r} must be an integer in 0..99 '
+                                  '(0 = off)')
 
     # -- callbacks -------------------------------------------------------------------------
     def _now_ns(self) -> int:
@@ -283,7 +288,11 @@ def print_help(args=None) -> int:
 def main(args=None) -> None:
     if wants_help(args):
         raise SystemExit(print_help(args))
-    spin(CableAllocatorNode, _NAME, args, start_errors=(ExoError, ValueError), exit_code=1)
+    def build() -> CableAllocatorNode:
+        node = CableAllocatorNode()     # then SCHED_FIFO for its threads, DDS included
+        realtime.apply_logged(node.get_logger(), node.get_parameter('realtime_priority').value)
+        return node
+    spin(build, _NAME, args, start_errors=(ExoError, ValueError), exit_code=1)
 
 
 if __name__ == '__main__':

@@ -29,7 +29,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
-from exo_msgs_py import qos, topics
+from exo_msgs_py import qos, realtime, topics
 from exo_msgs_py.cli import node_help, ros_parameter, wants_help
 from exo_msgs_py.node import spin
 from exo_msgs_py.conversions import (Level, Status, arrays_to_joint_state, joint_state_to_arrays,
@@ -352,14 +352,6 @@ class JointController(Node):
                                     f'(state_wait_s={self._state_wait_s:g}): {message}')
 
 
-def _realtime(node: JointController) -> None:
-    """SCHED_FIFO for every thread of the built node (DDS included), logged; WARN if refused."""
-    from exo_msgs_py import realtime
-    text = realtime.apply(int(node.get_parameter('realtime_priority').value))
-    (node.get_logger().warn if text.startswith('WARNING') else node.get_logger().info)(
-        f'realtime: {text}')
-
-
 def print_help(args=None) -> int:
     """Usage with every parameter and its default (for `-p robot:=NAME` if given); exit code 0."""
     robot_name = ros_parameter(args, 'robot') or _ROBOT_DEFAULT
@@ -376,8 +368,8 @@ def main(args=None) -> None:
         raise SystemExit(print_help(args))
 
     def build() -> JointController:
-        node = JointController()
-        _realtime(node)
+        node = JointController()     # then SCHED_FIFO for its threads, DDS included
+        realtime.apply_logged(node.get_logger(), node.get_parameter('realtime_priority').value)
         return node
     spin(build, 'joint_controller', args, start_errors=(ExoError,), exit_code=2)
 
