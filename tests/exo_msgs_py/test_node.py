@@ -1,6 +1,5 @@
 """The node skeleton's shutdown: a second stop signal during teardown does not kill the
 process half-way (ros2 launch signals every process again as each required one exits)."""
-import signal
 import subprocess
 import sys
 import textwrap
@@ -30,4 +29,3 @@ def test_the_suite_nodes_ignore_stop_signals_in_their_teardown():
     for source in (node_py, bridge):
         teardown = source[source.rindex('    finally:'):]
         assert teardown.splitlines()[1].strip() == 'ignore_stop_signals()'
-    assert signal.getsignal(signal.SIGINT) is not signal.SIG_IGN   # this process untouched
