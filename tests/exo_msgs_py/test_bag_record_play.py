@@ -162,8 +162,8 @@ def test_sigint_with_a_live_publisher_ends_the_recording_at_the_signal(ros, tmp_
     finally:
         stop_publisher(pub, tmp_path / 'pub.log')
     assert rec.returncode == 0, rec.log()
-    last_ns = max(t for _, _, t in read_seqs(bag))
-    print(f'recorder exited {exited_s:.2f} s after SIGINT; last message received '
+    last_ns = max(stamp for _, stamp, _ in read_seqs(bag))
+    print(f'recorder exited {exited_s:.2f} s after SIGINT; last message published '
           f'{(last_ns - sent_ns) * 1e-3:.0f} us after it')
     assert last_ns <= sent_ns + 200_000_000      # signal delivery, not 10 s of drain
     assert exited_s < 5.0

@@ -87,8 +87,9 @@ class Recorder(Node):
 
             def on_message(data: bytes, info: dict, conn=conn) -> None:
                 received_ns = info.get('received_timestamp') or time.time_ns()
-                if self.stop_ns is not None and received_ns > self.stop_ns:
-                    return             # arrived after the stop request: not part of the run
+                if self.stop_ns is not None and \
+                        (info.get('source_timestamp') or received_ns) > self.stop_ns:
+                    return             # published after the stop request: not part of the run
                 write(conn, received_ns, data)
                 self.received += 1
 
@@ -104,9 +105,10 @@ def record(output: Path | str, topics: Optional[Sequence[str]] = None, storage: 
            args: Optional[list] = None, drain_s: float = 10.0) -> int:
     """Record until `duration_s` has passed or SIGINT/SIGTERM; returns the message count.
 
-    On a stop request the messages received before it and still queued in the subscriptions
-    are taken and written (for up to `drain_s`, until 50 ms pass without one); what arrives after
-    the request is not recorded, so a live publisher cannot keep the recorder running.
+    On a stop request the messages published before it (their source timestamp; a recorder
+    starved of CPU may take them seconds later) are still taken and written, for up to
+    `drain_s`, until 50 ms pass without one; what was published after the request is not
+    recorded, so a live publisher cannot keep the recorder running.
     """
     stop = []
 
