@@ -169,9 +169,12 @@ def test_commands_before_the_first_state_are_info_then_error_after_state_wait(ro
 
 
 @pytest.mark.ros
-def test_a_negative_state_wait_is_refused(ros):
-    proc = ros.start('exo_controller', 'cable_allocator',
-                     params={'robot': 'cable4', 'state_wait_s': -1.0})
+@pytest.mark.parametrize('params,says', [
+    ({'state_wait_s': -1.0}, 'state_wait_s'),
+    ({'realtime_priority': 120}, 'realtime_priority=120 must be an integer in 0..99'),
+])
+def test_a_bad_parameter_is_refused(ros, params, says):
+    proc = ros.start('exo_controller', 'cable_allocator', params={'robot': 'cable4', **params})
     proc.expect_exit = True
     assert proc.proc.wait(60) == 1
-    assert 'state_wait_s' in proc.log()
+    assert says in proc.log()

@@ -232,6 +232,7 @@ def test_cable4_publishes_cable_states_and_takes_tensions(ros):
 
 @pytest.mark.parametrize('params,says', [
     ({'command_timeout': -1.0}, 'command_timeout'),
+    ({'hold_coast_s': 2.0}, 'hold_coast_s=2.0 must be in [0, 1] s'),
     ({'mode': 'can', 'emulate': True, 'can.interface': 'socketcan'}, 'emulate'),
     ({'initial_positions': [0.0, 0.0, 0.0, 9.0]}, 'initial_positions[3]'),
     ({'mode': 'can', 'emulate': True, 'can.mode': 'CSP', 'can.channel': 'h_bad_q0',
