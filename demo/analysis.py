@@ -32,7 +32,17 @@ def _plan_at(run: RunData, stamps_s: np.ndarray):
     pos = np.column_stack([np.interp(t, tr['times_s'], tr['positions'][:, j])
                            for j in range(tr['positions'].shape[1])])
     inside = (t >= 0.0) & (t <= tr['times_s'][-1])
+    if not inside.any():
+        raise ValueError(
+            f'{run.path}: no joint_states recorded during the plan (plan {tr["stamp_s"]:.3f} to '
+            f'{tr["stamp_s"] + tr["times_s"][-1]:.3f} s, joint_states {stamps_s[0]:.3f} to '
+            f'{stamps_s[-1]:.3f} s, longest gap {_longest_gap_s(stamps_s):.3f} s): the '
+            f'recording lost them')
     return pos, t, inside, tr
+
+
+def _longest_gap_s(stamps_s: np.ndarray) -> float:
+    return float(np.max(np.diff(stamps_s))) if len(stamps_s) > 1 else float('nan')
 
 
 def loop_health(run: RunData, robot_name: str) -> dict:
@@ -45,7 +55,8 @@ def loop_health(run: RunData, robot_name: str) -> dict:
     js = run.joint('joint_states')
     vel_lim = np.asarray(robot.velocity_limit, dtype=float)
     ratio = np.abs(js.velocity) / vel_lim if js.velocity is not None else None
-    out = {'max_velocity_ratio': (float(np.max(np.minimum(ratio[1:], ratio[:-1])))
+    out = {'joint_states_gap_max_s': _longest_gap_s(js.stamp_s),
+           'max_velocity_ratio': (float(np.max(np.minimum(ratio[1:], ratio[:-1])))
                                   if ratio is not None and len(ratio) > 1 else float('nan'))}
     longest = 0
     cmd = run.streams.get('joint_command')

@@ -30,6 +30,7 @@
     # goals
     max_start_offset_m: 0.01      # reject paths that start farther than this from the end point
     start_delay_s: 0.5            # [s] a plan is due this long after it is published (header stamp)
+    dds_realtime_priority: 20     # SCHED_FIFO of the DDS threads only (0 = off; the loops run at 50)
     joint_state_timeout_s: 2.0    # a start older than this is stale (0 = never stale)
     # circle planned by the ~/plan_circle service (std_srvs/Trigger)
     circle.radius_m: 0.10

@@ -167,3 +167,55 @@ def test_sigint_with_a_live_publisher_ends_the_recording_at_the_signal(ros, tmp_
           f'{(last_ns - sent_ns) * 1e-3:.0f} us after it')
     assert last_ns <= sent_ns + 200_000_000      # signal delivery, not 10 s of drain
     assert exited_s < 5.0
+
+
+@pytest.mark.ros
+def test_a_recorder_behind_by_seconds_and_stalled_during_its_drain_keeps_every_message(
+        ros, tmp_path):
+    """A recorder starved of CPU (here: stopped 1.5 s, a 750-message backlog at 500 Hz) and
+    then stalled 60 ms of every 100 ms while it drains after Ctrl-C still writes every message
+    published before the signal; its stalls do not end the drain."""
+    import signal
+    import time
+
+    bag = tmp_path / 'behind'
+    pub = start_publisher(ros.env, tmp_path / 'pub.log', '--rate-hz', '500')
+    rec = ros.start('exo_msgs_py', 'bag_record', args=('joint_states', '-o', str(bag)))
+    try:
+        ros.wait_for(lambda: "Subscribed to topic '/joint_states'" in rec.log(), 30.0,
+                     'the recorder to subscribe')
+        ros.wait_for(lambda: (bag / 'behind.mcap').is_file()
+                     and (bag / 'behind.mcap').stat().st_size > 20000, 30.0, 'data in the bag')
+        rec.proc.send_signal(signal.SIGSTOP)
+        behind_until = time.monotonic() + 1.5
+        ros.wait_for(lambda: time.monotonic() >= behind_until, 5.0, 'the backlog')
+        sent_ns = time.time_ns()
+        rec.proc.send_signal(signal.SIGINT)         # delivered at the SIGCONT below
+        while rec.proc.poll() is None and time.time_ns() - sent_ns < 15e9:
+            rec.proc.send_signal(signal.SIGCONT)
+            resume_until = time.monotonic() + 0.04
+            ros.wait_for(lambda: time.monotonic() >= resume_until, 5.0, 'a running slice')
+            if rec.proc.poll() is not None:
+                break
+            rec.proc.send_signal(signal.SIGSTOP)
+            stall_until = time.monotonic() + 0.06
+            ros.wait_for(lambda: time.monotonic() >= stall_until, 5.0, 'a stall')
+        rec.proc.send_signal(signal.SIGCONT)
+        ros.wait_for(lambda: rec.returncode is not None, 30.0, 'the recorder to exit')
+    finally:
+        stop_publisher(pub, tmp_path / 'pub.log')
+    assert rec.returncode == 0, rec.log()
+    rows = read_seqs(bag)
+    seqs = [s for s, _, _ in rows]
+    before = [s for s, stamp, _ in rows if stamp <= sent_ns]
+    print(f'{len(seqs)} messages recorded, {len(before)} published before the signal, '
+          f'the last {(max(stamp for _, stamp, _ in rows) - sent_ns) * 1e-3:.0f} us after it')
+    assert seqs == list(range(len(seqs))), 'a gap or a reordering in the bag'
+    assert len(before) >= 0.9 * 500 * 2.0       # the 1.5 s backlog and what came before it
+
+
+def test_a_bad_receive_priority_is_refused_naming_the_option():
+    out = subprocess.run([str(VENV_LIB / 'bag_record'), 'joint_states', '--receive-priority',
+                          '120'], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2
+    assert '--receive-priority 120 must be in 0..99' in out.stderr

@@ -97,3 +97,41 @@ def test_without_memory_locking_only_the_scheduler_is_touched():
     text, locked = out.stdout.strip().splitlines()
     assert text.startswith('SCHED_FIFO 10 on ') and 'memory' not in text
     assert locked == '0'
+
+
+def test_named_threads_only_the_dds_ones_of_a_ros_process():
+    """`threads=DDS_THREADS`: Fast DDS's socket, event and async threads get SCHED_FIFO; the
+    Python threads and every other thread keep normal scheduling (bag_record, planner)."""
+    if not can_set_fifo():
+        pytest.skip('needs root or an rtprio limit')
+    code = textwrap.dedent('''
+        import json, os
+        import rclpy
+        from exo_msgs_py import realtime
+        from exo_msgs_py.node import init
+        init()
+        node = rclpy.create_node('realtime_threads_test')
+        text = realtime.apply(20, lock_memory=False, threads=realtime.DDS_THREADS)
+        rows = []
+        for tid in os.listdir('/proc/self/task'):
+            try:
+                name = open(f'/proc/self/task/{tid}/comm').read().strip()
+                rows.append([name, os.sched_getscheduler(int(tid)),
+                             os.sched_getparam(int(tid)).sched_priority])
+            except OSError:
+                pass
+        print(json.dumps({'text': text, 'rows': rows, 'fifo': os.SCHED_FIFO}))
+        node.destroy_node()
+        rclpy.shutdown()
+    ''')
+    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                         timeout=60, env=dict(os.environ))
+    assert out.returncode == 0, out.stderr
+    r = json.loads(out.stdout.strip().splitlines()[-1])
+    dds = [row for row in r['rows'] if row[0].startswith(realtime.DDS_THREADS)]
+    other = [row for row in r['rows'] if not row[0].startswith(realtime.DDS_THREADS)]
+    assert any(name.startswith('dds.udp') for name, _, _ in dds), r['rows']
+    assert all(policy == r['fifo'] and prio == 20 for _, policy, prio in dds), r['rows']
+    assert other and all(policy != r['fifo'] for _, policy, _ in other), r['rows']
+    assert r['text'] == f'SCHED_FIFO 20 on {len(dds)} threads (dds.udp*, dds.shm*, dds.ev*, ' \
+                        'dds.rx*, dds.asyn*)', r['text']

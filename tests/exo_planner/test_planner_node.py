@@ -208,3 +208,11 @@ def test_config_yaml_declares_exactly_the_node_parameters_with_the_same_defaults
     assert set(params) == set(PARAMETERS)
     for name, (default, _) in PARAMETERS.items():
         assert params[name] == default, name
+
+
+@pytest.mark.ros
+def test_a_bad_dds_realtime_priority_stops_the_planner_with_a_clear_error(ros):
+    proc = ros.start('exo_planner', 'planner', params={**PARAMS, 'dds_realtime_priority': 120})
+    proc.expect_exit = True
+    assert proc.proc.wait(60) == 2
+    assert 'dds_realtime_priority=120 must be an integer in 0..99' in proc.log()

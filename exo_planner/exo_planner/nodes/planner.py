@@ -21,7 +21,7 @@ from typing import Optional
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
-from exo_msgs_py import qos, topics
+from exo_msgs_py import qos, realtime, topics
 from exo_msgs_py.cli import node_help, wants_help
 from exo_msgs_py.node import spin
 from exo_msgs_py.conversions import (Level, Status, arrays_to_path, arrays_to_trajectory,
@@ -72,6 +72,9 @@ PARAMETERS = {
     'max_start_offset_m': (0.01, 'largest distance [m] of a path start from the end point'),
     'start_delay_s': (0.5, 'a plan is due this long after it is published [s] (its header stamp), '
                            'so that a controller has it before its first point'),
+    'dds_realtime_priority': (20, 'SCHED_FIFO priority of the DDS threads only (0 = off): at '
+                                  'normal priority, beside the real-time loops, a plan\'s '
+                                  'repair was starved and reached the controller late'),
     'joint_state_timeout_s': (2.0, 'a start joint state older than this is stale [s]; 0 = never'),
     'circle.radius_m': (0.10, 'radius of the ~/plan_circle circle [m]'),
     'circle.plane': ('xy', 'plane of the circle: xy | xz | yz'),
@@ -97,6 +100,10 @@ class PlannerNode(Node):
         self.start_delay_ns = int(round(float(p['start_delay_s']) * 1e9))
         if not 0 <= self.start_delay_ns <= 10_000_000_000:
             raise PlannerInputError(f"start_delay_s={p['start_delay_s']} must be in [0, 10] s")
+        prio = p['dds_realtime_priority']
+        if isinstance(prio, bool) or not isinstance(prio, int) or not 0 <= prio <= 99:
+            raise PlannerInputError(f'dds_realtime_priority={prio!r} must be an integer in '
+                                    '0..99 (0 = off)')
         centre = list(p['circle.centre'])
         config = PlannerConfig(
             method=p['method'],
@@ -280,7 +287,13 @@ def print_help(args=None) -> int:
 def main(args=None) -> None:
     if wants_help(args):
         raise SystemExit(print_help(args))
-    spin(PlannerNode, _NAME, args, start_errors=(ExoError,), exit_code=2)
+    def build() -> PlannerNode:
+        node = PlannerNode()
+        prio = node.get_parameter('dds_realtime_priority').value
+        realtime.apply_logged(node.get_logger(), prio, lock_memory=False,
+                              threads=realtime.DDS_THREADS)
+        return node
+    spin(build, _NAME, args, start_errors=(ExoError,), exit_code=2)
 
 
 if __name__ == '__main__':
