@@ -50,12 +50,16 @@ def loop_health(run: RunData, robot_name: str) -> dict:
     two consecutive joint states (one sample does not count: a CAN drive's velocity jitters when
     a feedback frame is late, and the bridge's supervisor confirms over two samples too), and
     the longest run of consecutive joint_command messages with an effort at the URDF effort
-    limit (the controller clamped it)."""
+    limit (the controller clamped it); and the longest gap between recorded joint states after
+    the recording's first second."""
     robot = load_robot(robot_name)
     js = run.joint('joint_states')
     vel_lim = np.asarray(robot.velocity_limit, dtype=float)
     ratio = np.abs(js.velocity) / vel_lim if js.velocity is not None else None
-    out = {'joint_states_gap_max_s': _longest_gap_s(js.stamp_s),
+    # a recorder's first second is its DDS matching (a writer may see it a few hundred ms after
+    # it sees the writer: 0.26 s once); from then on a gap is a loss
+    settled = js.stamp_s[js.stamp_s >= js.stamp_s[0] + 1.0]
+    out = {'joint_states_gap_max_s': _longest_gap_s(settled),
            'max_velocity_ratio': (float(np.max(np.minimum(ratio[1:], ratio[:-1])))
                                   if ratio is not None and len(ratio) > 1 else float('nan'))}
     longest = 0
