@@ -29,7 +29,7 @@ __all__ = [
     'check_names', 'check_vector',
     'joint_state_to_arrays', 'arrays_to_joint_state',
     'trajectory_to_arrays', 'arrays_to_trajectory',
-    'path_to_arrays', 'arrays_to_path',
+    'path_to_arrays', 'arrays_to_path', 'restamp_path',
     'point_stamped_to_array', 'array_to_point_stamped',
     'statuses_to_diagnostic_array', 'diagnostic_array_to_statuses',
 ]
@@ -299,6 +299,15 @@ def arrays_to_path(times_s, positions, frame_id: str = 'base_link', stamp_ns: in
         ps.pose.orientation.w = 1.0
         msg.poses.append(ps)
     path_to_arrays(msg)
+    return msg
+
+
+def restamp_path(msg: Path, stamp_ns: int) -> Path:
+    """Move a Path's header stamp to `stamp_ns`, each pose keeping its offset from it."""
+    shift_ns = stamp_ns - time_to_ns(msg.header.stamp)
+    msg.header.stamp = ns_to_time(stamp_ns)
+    for ps in msg.poses:
+        ps.header.stamp = ns_to_time(time_to_ns(ps.header.stamp) + shift_ns)
     return msg
 
 

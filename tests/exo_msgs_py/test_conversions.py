@@ -13,8 +13,8 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from exo_msgs_py.conversions import (
     Level, Status, array_to_point_stamped, arrays_to_joint_state, arrays_to_path,
     arrays_to_trajectory, diagnostic_array_to_statuses, joint_state_to_arrays, ns_to_time,
-    path_to_arrays, point_stamped_to_array, s_to_duration, statuses_to_diagnostic_array,
-    trajectory_to_arrays)
+    path_to_arrays, point_stamped_to_array, restamp_path, s_to_duration,
+    statuses_to_diagnostic_array, time_to_ns, trajectory_to_arrays)
 from exo_msgs_py.errors import ExoError, MessageError
 
 NAMES = ('j1', 'j2', 'j3')
@@ -179,6 +179,17 @@ def test_path_round_trip_gives_times_after_first_stamp():
     np.testing.assert_allclose(a.times_s, times, atol=1e-9)
     np.testing.assert_array_equal(a.positions, pts)
     assert a.stamp_ns == 5 * 10**9 and a.frame_id == 'base_link'
+
+
+def test_restamping_a_path_moves_every_pose_with_its_header():
+    times = np.array([0.0, 0.25, 1.0])
+    pts = np.array([[0.1, 0.2, 0.3], [0.2, 0.2, 0.3], [0.3, 0.1, 0.0]])
+    msg = restamp_path(arrays_to_path(times, pts), 7 * 10**9 + 5)
+    a = path_to_arrays(msg)
+    assert a.stamp_ns == 7 * 10**9 + 5
+    assert [time_to_ns(p.header.stamp) for p in msg.poses] == [7 * 10**9 + 5, 7_250_000_005,
+                                                               8 * 10**9 + 5]
+    np.testing.assert_allclose(a.times_s, times, atol=1e-9)
 
 
 def test_point_and_diagnostics_round_trip():

@@ -25,8 +25,9 @@ from exo_msgs_py import qos, realtime, topics
 from exo_msgs_py.cli import node_help, wants_help
 from exo_msgs_py.node import spin
 from exo_msgs_py.conversions import (Level, Status, arrays_to_path, arrays_to_trajectory,
-                                     joint_state_to_arrays, path_to_arrays,
-                                     point_stamped_to_array, statuses_to_diagnostic_array)
+                                     joint_state_to_arrays, ns_to_time, path_to_arrays,
+                                     point_stamped_to_array, restamp_path,
+                                     statuses_to_diagnostic_array)
 from exo_msgs_py.errors import ExoError
 from geometry_msgs.msg import PointStamped
 from nav_msgs.msg import Path
@@ -237,14 +238,17 @@ class PlannerNode(Node):
         if not plan.ok:
             return self._reject(goal, f'{plan.status.value}: {plan.message}', values)
         try:
-            stamp_ns = self.get_clock().now().nanoseconds + self.start_delay_ns
             traj = arrays_to_trajectory(plan.joint_names, plan.times_s, plan.positions,
-                                        plan.velocities, plan.accelerations, stamp_ns=stamp_ns)
-            path = arrays_to_path(plan.times_s, plan.end_points, self.frame_id, stamp_ns)
+                                        plan.velocities, plan.accelerations)
+            path = arrays_to_path(plan.times_s, plan.end_points, self.frame_id)
         except ExoError as err:
             return self._reject(goal, f'plan failed validation: {err}', values)
+        # stamped only now: building and checking the messages took 0.25-0.71 s of wall time
+        # for a planner starved by the real-time loops, and that came out of the start delay
+        stamp_ns = self.get_clock().now().nanoseconds + self.start_delay_ns
+        traj.header.stamp = ns_to_time(stamp_ns)
         self.pub_traj.publish(traj)
-        self.pub_path.publish(path)
+        self.pub_path.publish(restamp_path(path, stamp_ns))
         level = Level.OK if plan.status.value == 'ok' else Level.WARN
         self._last_message = (f'{goal}: planned {plan.method}, {plan.times_s.size} points over '
                               f'{plan.duration_s:.3f} s ({plan.message})')
