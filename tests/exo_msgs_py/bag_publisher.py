@@ -20,7 +20,7 @@ from sensor_msgs.msg import JointState
 from exo_msgs_py.node import init as ros_init
 
 # Reliable with a deep history: after a VM stall the loop publishes its backlog in a burst, and
-# a keep-last-10 writer (exo_msgs_py.qos.STATE) would overwrite samples the recorder has not
+# a keep-last writer shorter than the burst would overwrite samples the recorder has not
 # acknowledged yet, a loss on the writer side that no recorder can undo.
 QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                  reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)

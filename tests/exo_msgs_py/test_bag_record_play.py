@@ -214,8 +214,8 @@ def test_a_recorder_behind_by_seconds_and_stalled_during_its_drain_keeps_every_m
     assert len(before) >= 0.9 * 500 * 2.0       # the 1.5 s backlog and what came before it
 
 
-def test_a_bad_receive_priority_is_refused_naming_the_option():
-    out = subprocess.run([str(VENV_LIB / 'bag_record'), 'joint_states', '--receive-priority',
+def test_a_bad_realtime_priority_is_refused_naming_the_option():
+    out = subprocess.run([str(VENV_LIB / 'bag_record'), 'joint_states', '--realtime-priority',
                           '120'], capture_output=True, text=True, timeout=60)
     assert out.returncode == 2
-    assert '--receive-priority 120 must be in 0..99' in out.stderr
+    assert '--realtime-priority 120 must be in 0..99' in out.stderr

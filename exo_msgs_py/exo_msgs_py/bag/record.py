@@ -25,16 +25,17 @@ from .qos import DEFAULT_DEPTH, subscription_qos, to_bag_qos
 from .types import message_class
 from .writer import BagWriter
 
-__all__ = ['DEFAULT_RECEIVE_PRIORITY', 'Recorder', 'record', 'split_ros_args']
+__all__ = ['DEFAULT_REALTIME_PRIORITY', 'Recorder', 'record', 'split_ros_args']
 
 # empty 10 ms waits that end a drain: three of the suite's 100 ms reliable heartbeats, so a
 # sample lost in a full socket buffer is resent before the recorder gives up on it
 DRAIN_IDLE_WAITS = 30
-# SCHED_FIFO of the DDS receive threads: above every normal process, below the loops' 50. A
-# recorder at normal priority between three real-time processes on two cores was starved long
-# enough for its socket to overflow (0.27-0.29 s gaps in joint_states, the writers' history of
-# 10 samples too short to repair them)
-DEFAULT_RECEIVE_PRIORITY = 20
+# SCHED_FIFO of every thread: above every normal process, below the loops' 50. At normal
+# priority between three real-time processes on two cores the recorder was starved long enough
+# for its socket to overflow (0.27-0.29 s gaps in joint_states, the writers' history too short
+# to repair them); with only its DDS threads at FIFO, a receive thread waiting on a reader
+# lock held by the starved Python thread still lost 0.8-1.5 s of every stream at once
+DEFAULT_REALTIME_PRIORITY = 20
 
 
 def split_ros_args(args: Sequence[str]) -> tuple:
@@ -143,7 +144,7 @@ def record(output: Path | str, topics: Optional[Sequence[str]] = None, storage: 
            duration_s: Optional[float] = None, flush_interval_s: float = 0.5,
            flush_bytes: int = 4 * 2**20, depth: int = DEFAULT_DEPTH,
            args: Optional[list] = None, drain_s: float = 10.0,
-           receive_priority: int = DEFAULT_RECEIVE_PRIORITY) -> int:
+           realtime_priority: int = DEFAULT_REALTIME_PRIORITY) -> int:
     """Record until `duration_s` has passed or SIGINT/SIGTERM; returns the message count.
 
     On a stop request the messages published before it (their source timestamp; a recorder
@@ -169,8 +170,7 @@ def record(output: Path | str, topics: Optional[Sequence[str]] = None, storage: 
     try:
         ros_init(args, signal_handler_options=SignalHandlerOptions.NO)
         node = Recorder(writer, topics, depth)
-        realtime.apply_logged(node.get_logger(), receive_priority, lock_memory=False,
-                              threads=realtime.DDS_THREADS)
+        realtime.apply_logged(node.get_logger(), realtime_priority, lock_memory=False)
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         node.get_logger().info(f'Recording to {writer.path} ({storage}); topics: '

@@ -9,7 +9,7 @@ from typing import Optional
 
 from .errors import BagError
 from .qos import DEFAULT_DEPTH
-from .record import DEFAULT_RECEIVE_PRIORITY, record, split_ros_args
+from .record import DEFAULT_REALTIME_PRIORITY, record, split_ros_args
 from .writer import STORAGES
 
 
@@ -27,17 +27,17 @@ def build_parser() -> argparse.ArgumentParser:
                    help='max payload bytes at risk on a crash (default 4 MiB)')
     p.add_argument('--qos-depth', type=int, default=DEFAULT_DEPTH,
                    help=f'subscription history depth (default {DEFAULT_DEPTH})')
-    p.add_argument('--receive-priority', type=_priority, default=DEFAULT_RECEIVE_PRIORITY,
-                   help='SCHED_FIFO priority of the DDS receive threads only, so a busy machine '
-                   'does not overflow the sockets (0 = normal scheduling; default '
-                   f'{DEFAULT_RECEIVE_PRIORITY}, below the control loops\' 50)')
+    p.add_argument('--realtime-priority', type=_priority, default=DEFAULT_REALTIME_PRIORITY,
+                   help='SCHED_FIFO priority of every thread, so a busy machine does not starve '
+                   'the recorder into losing messages (0 = normal scheduling; default '
+                   f'{DEFAULT_REALTIME_PRIORITY}, below the control loops\' 50)')
     return p
 
 
 def _priority(text: str) -> int:
     value = int(text)
     if not 0 <= value <= 99:
-        raise argparse.ArgumentTypeError(f'--receive-priority {value} must be in 0..99')
+        raise argparse.ArgumentTypeError(f'--realtime-priority {value} must be in 0..99')
     return value
 
 
@@ -51,7 +51,7 @@ def main(args: Optional[list] = None) -> int:
     try:
         record(output, None if opts.all else opts.topics, opts.storage, opts.duration,
                opts.flush_interval, opts.flush_bytes, opts.qos_depth, args=argv,
-               receive_priority=opts.receive_priority)
+               realtime_priority=opts.realtime_priority)
     except BagError as err:
         print(f'bag_record: error: {err}', file=sys.stderr)
         return 1
