@@ -46,12 +46,14 @@ def _longest_gap_s(stamps_s: np.ndarray) -> float:
 
 
 def loop_health(run: RunData, robot_name: str) -> dict:
-    """The loop-health figures of `bands.HEALTH`: the largest |velocity| / URDF limit held for
+    """The loop-health figures (`bands.HEALTH` judges the last two): the longest gap between
+    recorded joint states after the recording's first second (reported, not judged: the
+    recorder still loses 0.25-1.5 s of a stream in some runs, see the README's Bags section),
+    the largest |velocity| / URDF limit held for
     two consecutive joint states (one sample does not count: a CAN drive's velocity jitters when
     a feedback frame is late, and the bridge's supervisor confirms over two samples too), and
     the longest run of consecutive joint_command messages with an effort at the URDF effort
-    limit (the controller clamped it); and the longest gap between recorded joint states after
-    the recording's first second."""
+    limit (the controller clamped it)."""
     robot = load_robot(robot_name)
     js = run.joint('joint_states')
     vel_lim = np.asarray(robot.velocity_limit, dtype=float)

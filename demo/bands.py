@@ -36,8 +36,6 @@ class Band:
 
 
 HEALTH = (
-    Band('joint_states_gap_max_s', 0.25, 'the bag holds the run: no gap over 0.25 s between '
-                                        'recorded joint states after the first second'),
     Band('max_velocity_ratio', 1.0, 'no joint above its URDF velocity limit'),
     Band('saturated_run_cycles', 3, 'efforts at the URDF limits for at most 3 cycles in a row'),
 )

@@ -1,9 +1,8 @@
 """Named QoS profiles, one per kind of stream; node code never passes a bare depth.
 
 - state streams (`joint_states`, `cable_states`): sensor style, best effort would lose samples a
-  controller needs, so reliable with 2 s of history (repairs for a lagging recorder) and
-  volatile durability;
-- commands (`joint_command`, `cable_command`): reliable, the same history so a recorder sees
+  controller needs, so reliable with a short history and volatile durability;
+- commands (`joint_command`, `cable_command`): reliable, a short history so a recorder sees
   every sample; consumers act on the latest value only;
 - `LATEST` is for a consumer that acts on the newest sample only and whose callback is slow
   (e.g. a QP per command): depth 1, so a backlog is dropped instead of worked off late;
@@ -20,12 +19,9 @@ from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityP
 
 __all__ = ['STATE', 'COMMAND', 'LATEST', 'PLAN', 'GOAL', 'DESCRIPTION', 'DIAGNOSTICS', 'CLOCK']
 
-# a writer can repair a sample only while it is in its history: 400 samples are 2 s of a 200 Hz
-# stream for a reader that fell behind (a recorder); a depth-1 reader (`LATEST`) still gets
-# only the newest
-STATE = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=400,
+STATE = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
-COMMAND = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=400,
+COMMAND = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                      reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 LATEST = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                     reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)

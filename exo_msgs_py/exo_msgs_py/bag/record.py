@@ -33,8 +33,8 @@ DRAIN_IDLE_WAITS = 30
 # SCHED_FIFO of every thread: above every normal process, below the loops' 50. At normal
 # priority between three real-time processes on two cores the recorder was starved long enough
 # for its socket to overflow (0.27-0.29 s gaps in joint_states, the writers' history too short
-# to repair them); with only its DDS threads at FIFO, a receive thread waiting on a reader
-# lock held by the starved Python thread still lost 0.8-1.5 s of every stream at once
+# to repair them); with only its DDS threads at FIFO it still once lost 0.8-1.5 s of every
+# stream at once (likely a receive thread waiting on a lock the starved Python thread held)
 DEFAULT_REALTIME_PRIORITY = 20
 
 
