@@ -99,7 +99,8 @@ def test_without_memory_locking_only_the_scheduler_is_touched():
     assert locked == '0'
 
 
-def test_named_threads_only_the_dds_ones_of_a_ros_process():
+@pytest.mark.ros
+def test_named_threads_only_the_dds_ones_of_a_ros_process(ros):
     """`threads=DDS_THREADS`: Fast DDS's socket, event and async threads get SCHED_FIFO; the
     Python threads and every other thread keep normal scheduling (bag_record, planner)."""
     if not can_set_fifo():
@@ -125,7 +126,7 @@ def test_named_threads_only_the_dds_ones_of_a_ros_process():
         rclpy.shutdown()
     ''')
     out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
-                         timeout=60, env=dict(os.environ))
+                         timeout=60, env=ros.env)      # the test's own ROS_DOMAIN_ID
     assert out.returncode == 0, out.stderr
     r = json.loads(out.stdout.strip().splitlines()[-1])
     dds = [row for row in r['rows'] if row[0].startswith(realtime.DDS_THREADS)]
