@@ -376,8 +376,7 @@ def figures(sc: Scenario, robot, res: Result, t_motion: float) -> dict:
     """The scenario's figures (the demo's, from the same quantities) plus saturation/velocity."""
     vel_lim = np.asarray(robot.velocity_limit, dtype=float)
     after = res.t >= t_motion
-    out = {'joint_states_gap_max_s': float(np.max(np.diff(res.t))),
-           'max_velocity_ratio': float(np.max(np.abs(res.v[after]) / vel_lim)),
+    out = {'max_velocity_ratio': float(np.max(np.abs(res.v[after]) / vel_lim)),
            'clamped_cycles': res.clamped_cycles, 'saturated_run': res.saturated_run}
     x = np.array([robot.end_point(q) for q in res.q[after]])
     t = res.t[after] - t_motion
