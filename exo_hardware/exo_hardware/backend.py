@@ -88,6 +88,9 @@ class Backend(abc.ABC):
     #: command fields this backend follows; a command using another field is rejected upstream
     #: (a CAN backend whose drives all run CST accepts {'effort'} only).
     interfaces: frozenset = frozenset(COMMAND_FIELDS)
+    #: True when every actuator takes a position set-point at each cycle and holds it until
+    #: the next (CSP): the bridge then leads position commands to the present (position_lead)
+    cyclic_position: bool = False
 
     @abc.abstractmethod
     def open(self) -> None:

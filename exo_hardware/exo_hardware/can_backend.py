@@ -171,6 +171,7 @@ class CanBackend(Backend):
         self.drives = drives
         self.names = tuple(d.name for d in drives)
         self.interfaces = frozenset(_PRIMARY[d.mode] for d in drives)
+        self.cyclic_position = all(d.mode == OperationMode.CSP for d in drives)
         self.interface, self.channel, self.bitrate = interface, channel, bitrate
         self.cycle_hz = float(cycle_hz)
         self.period_s = 1.0 / cycle_hz

@@ -227,12 +227,16 @@ class CommandGate:
             self.rejected += 1
             raise
 
-    def apply(self, cmd: ActuatorCommand) -> Optional[ActuatorCommand]:
-        """Write a validated command if the backend is ENABLED; else keep it as last_ignored."""
+    def apply(self, cmd: ActuatorCommand, count: bool = True) -> Optional[ActuatorCommand]:
+        """Write a validated command if the backend is ENABLED; else keep it as last_ignored.
+
+        `count=False` re-applies a command already counted (the bridge's position lead)."""
         if self.backend.state is not BridgeState.ENABLED:
-            self.ignored += 1
-            self.last_ignored = cmd
+            if count:
+                self.ignored += 1
+                self.last_ignored = cmd
             return None
         self.backend.write(cmd)
-        self.accepted += 1
+        if count:
+            self.accepted += 1
         return cmd

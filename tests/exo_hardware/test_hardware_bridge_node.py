@@ -233,6 +233,7 @@ def test_cable4_publishes_cable_states_and_takes_tensions(ros):
 @pytest.mark.parametrize('params,says', [
     ({'command_timeout': -1.0}, 'command_timeout'),
     ({'hold_coast_s': 2.0}, 'hold_coast_s=2.0 must be in [0, 1] s'),
+    ({'position_lead_s': 0.8}, 'position_lead_s=0.8 must be in [0, 0.5] s'),
     ({'mode': 'can', 'emulate': True, 'can.interface': 'socketcan'}, 'emulate'),
     ({'initial_positions': [0.0, 0.0, 0.0, 9.0]}, 'initial_positions[3]'),
     ({'mode': 'can', 'emulate': True, 'can.mode': 'CSP', 'can.channel': 'h_bad_q0',
@@ -316,6 +317,34 @@ class StampedStreamer(Streamer):
                 setattr(msg, k, [float(x) for x in v])
             self.pub.publish(msg)
             self.sent += 1
+
+
+@pytest.mark.parametrize('can_mode,lead_s', [('CSP', 0.1), ('PPM', 0.0)])
+def test_csp_set_points_are_led_along_their_velocity_for_at_most_position_lead_s(ros, can_mode,
+                                                                                lead_s):
+    """A stamped position command that is never renewed: CSP drives go on along its velocity
+    for position_lead_s, then stop there; PPM drives stop at the set-point itself."""
+    proc, states, diags = start_bridge(ros, mode='can', emulate=True, rate_hz=100.0,
+                                       position_lead_s=0.1,
+                                       **{'can.channel': f'h_lead_{ros.domain_id}',
+                                          'can.mode': can_mode})
+    velocity = np.array([0.0, 0.3, -0.3, 0.0])
+    push = StampedStreamer(ros, topics.JOINT_COMMAND, REHAB4.joint_names, period_s=0.05,
+                           position=RAISED, velocity=velocity)
+    assert trigger(ros, topics.SRV_ENABLE).success
+    push.active = True
+    ros.wait_for(lambda: push.sent >= 3, 30, 'three commands sent')
+    push.active = False
+    expected = np.array(RAISED) + velocity * lead_s
+    ros.wait_for(lambda: np.allclose(positions(states), expected, atol=2e-3), 30,
+                 f'{can_mode} drives to stop at {expected}')
+    seen = len(states)
+    ros.wait_for(lambda: len(states) >= seen + 20, 30, '20 more joint states')
+    later = np.array([s.position for s in list(states)[seen:]])
+    np.testing.assert_allclose(later, np.tile(expected, (len(later), 1)), atol=2e-3)
+    proc.send_signal(signal.SIGTERM)
+    proc.expect_exit = True
+    assert proc.proc.wait(30) == 0, proc.log()
 
 
 def test_deadline_hold_apply_delay_and_supervisor_diagnostics(ros):

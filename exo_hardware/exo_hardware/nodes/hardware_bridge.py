@@ -72,6 +72,7 @@ from std_srvs.srv import Trigger
 from exo_hardware.backend import ActuatorCommand, ActuatorSample, Backend, BridgeState
 from exo_hardware.commands import CommandGate, CommandValidator, cable_limits, joint_limits
 from exo_hardware.errors import CommandError, ConfigError, HardwareError
+from exo_hardware.position_lead import PositionLead
 from exo_hardware.supervisor import Breach, StopCategory1, Supervisor, SupervisorConfig, \
     cable_hold_tensions, cable_tensions, joint_hold_torque, supervisor_limits
 from exo_hardware.watchdog import CommandDeadline, CommandWatchdog, default_deadline_s
@@ -167,6 +168,11 @@ PARAMETERS = {
                           'has, no acceleration), then holds where it is; a controller stall '
                           'shorter than deadline + coast does not stop a tracked motion. 0 = '
                           'hold at once'),
+    'position_lead_s': (0.1, 'cyclic position drives (CSP): in every cycle the last position '
+                             'command is advanced along its velocity by its age beyond the '
+                             'usual one, up to this long [s], so a late command or a stalled '
+                             'controller does not leave the arm behind its reference '
+                             '(docs/bridge_safety.md); 0 = off'),
     'realtime_priority': (50, 'SCHED_FIFO priority of every thread (1..99), memory locked; '
                               '0 = off. Not permitted -> WARN and normal scheduling'),
     'supervisor.position_margin_rad': (0.02, 'margin [rad] inside the URDF position limits; '
@@ -241,6 +247,8 @@ class HardwareBridge(Node):
         self._hold: Optional[str] = None
         self._hold_q: Optional[np.ndarray] = None
         self._coast_s = float(p['hold_coast_s'])
+        self._lead = PositionLead(limits.position_min, limits.position_max,
+                                  p['position_lead_s'] if self.backend.cyclic_position else 0.0)
         self._coast_until_s = 0.0
         self._holds = 0
         self._superseded = 0
@@ -329,6 +337,9 @@ class HardwareBridge(Node):
         if not (math.isfinite(deadline) and (deadline == 0 or deadline >= 1.0 / p['rate_hz'])):
             raise ConfigError(f'command_deadline={deadline!r} s must be 0 (auto) or at least '
                               f'one cycle (1/rate_hz = {1.0 / p["rate_hz"]:.4g} s)')
+        lead = p['position_lead_s']
+        if not isinstance(lead, (int, float)) or not 0.0 <= lead <= 0.5:
+            raise ConfigError(f'position_lead_s={lead!r} must be in [0, 0.5] s')
         coast = p['hold_coast_s']
         if not (isinstance(coast, (int, float)) and math.isfinite(coast) and 0 <= coast <= 1.0):
             raise ConfigError(f'hold_coast_s={coast!r} must be in [0, 1] s')
@@ -545,6 +556,7 @@ class HardwareBridge(Node):
             if state is not BridgeState.ENABLED:
                 self.watchdog.disarm()
                 self._pending, self._effort_born_ns, self._hold = None, None, None
+                self._lead.clear()
             self._last_state = state
             self._event(self._bridge_status(now))
         if state is BridgeState.ENABLED:
@@ -595,6 +607,7 @@ class HardwareBridge(Node):
                          'bound': f'{breach.bound:.4g}', 'breach_cycle': self._cycles,
                          'since_s': now}
         self._pending, self._effort_born_ns, self._hold = None, None, None
+        self._lead.clear()
         self.watchdog.disarm()
         self.get_logger().error(f'supervisor: {breach.message}: stop category 1 (quick stop, '
                                 'then disable); FAULT latched until reset_fault')
@@ -663,8 +676,9 @@ class HardwareBridge(Node):
             cmd = pending.cmd
             if self._forecast_trips(cmd, joints, now):
                 return
+            self._lead.set(cmd, pending.stamp_ns, now_ns)
             try:
-                applied = self.gate.apply(cmd)
+                applied = self.gate.apply(self._lead.at(now_ns) or cmd)
             except HardwareError as err:
                 self._event(Status(self._diag_name('backend'), Level.ERROR,
                                    f'write failed: {err}'))
@@ -673,13 +687,21 @@ class HardwareBridge(Node):
                 return
             if applied is None:
                 return
-            self._last_cmd = cmd
+            self._last_cmd = applied
             if pending.stamp_ns:
                 self._apply_delays_s.append((now_ns - pending.stamp_ns) * 1e-9)
             self._effort_born_ns = pending.born_ns if cmd.interface == 'effort' else None
             if self._hold is not None:
                 self._hold = None
                 self._event(self._command_status(now))
+            return
+        if self._lead.active and self._hold is None:
+            try:
+                self._last_cmd = self.gate.apply(self._lead.at(now_ns), count=False) \
+                    or self._last_cmd
+            except HardwareError as err:
+                self.get_logger().error(f'backend write failed: {err}',
+                                        throttle_duration_sec=1.0)
             return
         if self._hold is None and self._effort_born_ns is not None and \
                 self.deadline.expired(self._effort_born_ns, now_ns):
@@ -770,6 +792,7 @@ class HardwareBridge(Node):
 
     def _watchdog_hold(self, trip, now: float) -> None:
         last = self._last_cmd
+        self._lead.clear()
         self._hold = None
         try:
             if trip.interface == 'position' and last is not None:
@@ -911,6 +934,7 @@ class HardwareBridge(Node):
         self.watchdog.disarm()
         self._last_cmd = None
         self._pending, self._effort_born_ns, self._hold = None, None, None
+        self._lead.clear()
         self._event(self._bridge_status(time.monotonic()))
         return response
 
