@@ -49,8 +49,9 @@ class PositionLead:
         velocity or stamp is not led."""
         led = (self.max_lead_s > 0.0 and cmd.interface == 'position'
                and cmd.velocity is not None and stamp_ns > 0)
+        repeated = led and int(stamp_ns) == self._stamp_ns     # a copy: no new age sample
         self._cmd, self._stamp_ns = (cmd, int(stamp_ns)) if led else (None, 0)
-        if led:
+        if led and not repeated:
             self._ages_s.append((now_ns - stamp_ns) * 1e-9)
             self.usual_age_s = max(float(np.median(self._ages_s)), 0.0)
 

@@ -57,6 +57,14 @@ def test_one_late_command_does_not_change_the_usual_age():
     assert lead.usual_age_s == pytest.approx(0.008)
 
 
+def test_a_copy_of_the_held_command_is_not_a_new_age_sample():
+    lead = PositionLead(LO, HI, 0.1)
+    lead.set(cmd(), stamp_ns=1000 * MS, now_ns=1002 * MS)
+    lead.set(cmd(), stamp_ns=1000 * MS, now_ns=1150 * MS)   # the same command, taken late
+    assert lead.usual_age_s == pytest.approx(0.002)
+    np.testing.assert_allclose(lead.at(1150 * MS).position, [0.1, 0.3])
+
+
 def test_the_led_set_point_stays_inside_the_position_limits():
     lead = PositionLead(LO, HI, 0.1)
     lead.set(cmd(position=(0.95, -0.9)), stamp_ns=1, now_ns=1)
