@@ -329,12 +329,16 @@ def test_csp_set_points_are_led_along_their_velocity_for_at_most_position_lead_s
                                        **{'can.channel': f'h_lead_{ros.domain_id}',
                                           'can.mode': can_mode})
     velocity = np.array([0.0, 0.3, -0.3, 0.0])
-    push = StampedStreamer(ros, topics.JOINT_COMMAND, REHAB4.joint_names, period_s=0.05,
-                           position=RAISED, velocity=velocity)
     assert trigger(ros, topics.SRV_ENABLE).success
-    push.active = True
-    ros.wait_for(lambda: push.sent >= 3, 30, 'three commands sent')
-    push.active = False
+    # one command, sent three times: a copy is the same command (same stamp, same set-point)
+    msg = JointState(name=list(REHAB4.joint_names), position=[float(x) for x in RAISED],
+                     velocity=[float(x) for x in velocity])
+    now = ros.node.get_clock().now().nanoseconds
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(now, 1_000_000_000)
+    pub = ros.node.create_publisher(JointState, topics.JOINT_COMMAND, qos.COMMAND)
+    ros.wait_for(lambda: pub.get_subscription_count() >= 1, 30, 'the bridge to match')
+    for _ in range(3):
+        pub.publish(msg)
     expected = np.array(RAISED) + velocity * lead_s
     ros.wait_for(lambda: np.allclose(positions(states), expected, atol=2e-3), 30,
                  f'{can_mode} drives to stop at {expected}')

@@ -20,12 +20,13 @@ from __future__ import annotations
 
 import array
 import time
+from typing import Optional
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
-from rclpy.node import Node
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
@@ -106,6 +107,8 @@ NODE_PARAMETERS = {
                                  'once)'),
     'realtime_priority': (50, 'SCHED_FIFO priority of every thread of this process (1..99; '
                               '0 = off)'),
+    'autostart': (True, 'configure and activate at start (a plain `ros2 run` commands at once); '
+                        'false: start unconfigured and wait for the lifecycle transitions'),
     'state_wait_s': (5.0, 'start-up: no joint state yet is logged as INFO (waiting) for this '
                           'long, then as ERROR [s]'),
 }
@@ -150,11 +153,72 @@ def parameter_table(robot_name: str) -> list:
     return table
 
 
-class JointController(Node):
-    """Thin ROS wrapper around JointControlLoop."""
+class JointController(LifecycleNode):
+    """Thin ROS wrapper around JointControlLoop, as a managed (lifecycle) node.
+
+    configure builds the loop and its topics (the loop runs on every state, diagnostics go
+    out); activate publishes joint_command, the torque ramped in along HTF; deactivate stops
+    publishing it (the bridge then holds the arm by its command deadline); cleanup drops the
+    loop. With `autostart` (the default) it configures and activates itself at start.
+    """
 
     def __init__(self) -> None:
         super().__init__('joint_controller')
+        self._entities: list = []
+        self._active = False
+        self.loop = None
+        self._declare()
+        if self.get_parameter('autostart').value:
+            for trigger in (self.trigger_configure, self.trigger_activate):
+                if trigger() is not TransitionCallbackReturn.SUCCESS:
+                    raise self._configure_error or ControllerError(
+                        'autostart: a lifecycle transition failed (see the log)')
+
+    # -- lifecycle ---------------------------------------------------------------------
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._configure_error = None
+        try:
+            self._build()
+        except Exception as err:  # noqa: BLE001 - a failed transition, reported, never a crash
+            self._configure_error = err
+            self.get_logger().error(f'configure failed: {type(err).__name__}: {err}')
+            self._teardown()
+            return TransitionCallbackReturn.FAILURE
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self.loop.ramp_in()
+        self._active = True
+        self.get_logger().info('active: publishing joint_command')
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._active = False
+        self.get_logger().info('inactive: no joint_command (the bridge holds the arm by its '
+                               'command deadline)')
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        return self._teardown()
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        return self._teardown()
+
+    def on_error(self, state: LifecycleState) -> TransitionCallbackReturn:
+        return self._teardown()
+
+    def _teardown(self) -> TransitionCallbackReturn:
+        self._active = False
+        for entity in reversed(self._entities):
+            for destroy in (self.destroy_timer, self.destroy_subscription,
+                            self.destroy_publisher):
+                if destroy(entity):
+                    break
+        self._entities = []
+        self.loop = None
+        return TransitionCallbackReturn.SUCCESS
+
+    def _declare(self) -> None:
         robot_name = self.declare_parameter(
             'robot', _ROBOT_DEFAULT, ParameterDescriptor(read_only=True,
                                                          description=_ROBOT_DESCRIPTION)).value
@@ -169,20 +233,30 @@ class JointController(Node):
                     read_only=not tunable, dynamic_typing=name in DESCRIPTIONS)).value
         self._values = {k: _plain(v) for k, v in values.items() if k in DESCRIPTIONS}
         self.params = LoopParams.from_mapping(self._values)
-        self.loop = JointControlLoop(self.robot, self.params)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.names = tuple(self.robot.joint_names)
+        self._configure_error: Optional[BaseException] = None
+        self._robot_name = robot_name
+
+    def _build(self) -> None:
+        """The loop and its topics and timer (configure)."""
+        self.loop = JointControlLoop(self.robot, self.params)
         self._q_seed = None        # the latest measured q, the seed of the goal's IK check
+        keep = self._entities.append
         self.cmd_pub = self.create_publisher(JointState, topics.JOINT_COMMAND, qos.COMMAND)
         self.diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.DIAGNOSTICS)
+        keep(self.cmd_pub)
+        keep(self.diag_pub)
         # depth 1: after a stall only the newest state is worth computing on
-        self.create_subscription(JointState, topics.JOINT_STATES, self._on_state, qos.LATEST)
-        self.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self._on_diagnostics,
-                                 qos.DIAGNOSTICS)
-        self.create_subscription(JointTrajectory, topics.JOINT_TRAJECTORY, self._on_trajectory,
-                                 qos.PLAN)
+        keep(self.create_subscription(JointState, topics.JOINT_STATES, self._on_state,
+                                      qos.LATEST))
+        keep(self.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self._on_diagnostics,
+                                      qos.DIAGNOSTICS))
+        keep(self.create_subscription(JointTrajectory, topics.JOINT_TRAJECTORY,
+                                      self._on_trajectory, qos.PLAN))
         if self.loop.law is Law.VSDH:
-            self.create_subscription(PointStamped, topics.GOAL_POINT, self._on_goal, qos.GOAL)
+            keep(self.create_subscription(PointStamped, topics.GOAL_POINT, self._on_goal,
+                                          qos.GOAL))
         self._diag_period_s = 1.0 / max(self.get_parameter('diagnostics_rate_hz').value, 1e-3)
         self._last_diag = (None, None, -1e9)
         self._state_wait_s = float(self.get_parameter('state_wait_s').value)
@@ -193,6 +267,8 @@ class JointController(Node):
         self._wait_logged = None      # None, 'info' or 'error': start-up wait for a state
         self._last_cycle_s = -1e9
         self.timer = self.create_timer(1.0 / self.params.rate_hz, self._on_timer)
+        keep(self.timer)
+        robot_name = self._robot_name
         self.get_logger().info(f'{robot_name}: law {self.params.law} at {self.params.rate_hz} Hz, '
                                f'command_timeout {self.params.command_timeout_s} s')
 
@@ -206,7 +282,7 @@ class JointController(Node):
         values = dict(self._values, **updates)
         try:
             candidate = LoopParams.from_mapping(values)
-            changed = self.loop.retune(candidate)
+            changed = self.loop.retune(candidate) if self.loop is not None else []
         except (ExoError, TypeError, ValueError) as err:
             self.get_logger().warn(f'parameter change rejected, old values kept: {err}')
             return SetParametersResult(successful=False, reason=str(err))
@@ -317,7 +393,7 @@ class JointController(Node):
             self.get_logger().error(f'control cycle failed: {err!r}', throttle_duration_sec=2.0)
             cmd, statuses = None, [Status('joint_controller', Level.ERROR,
                                           f'control cycle failed: {err!r}')]
-        if cmd is not None:
+        if cmd is not None and self._active:
             try:
                 self.cmd_pub.publish(arrays_to_joint_state(
                     cmd.names, position=cmd.position, velocity=cmd.velocity, effort=cmd.effort,

@@ -39,6 +39,9 @@ success only when the bridge ends in the state they promise (ENABLED, DISABLED, 
 DISABLED), else success=False with the reason. Restart inhibit: after a quick stop (service,
 watchdog or hold failure) or a fault, enable is refused until reset_fault, which moves
 QUICK_STOP -> DISABLED and FAULT -> DISABLED; nothing re-enables by itself.
+
+A lifecycle node (see `HardwareBridge`): configure opens the backend, activate enables,
+deactivate disables, cleanup closes; `autostart` (default) configures at start.
 """
 from __future__ import annotations
 
@@ -64,7 +67,7 @@ from exo_msgs_py.node import ignore_stop_signals, init as ros_init
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.exceptions import InvalidParameterTypeException
 from rclpy.executors import ExternalShutdownException
-from rclpy.node import Node
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
@@ -173,6 +176,10 @@ PARAMETERS = {
                              'usual one, up to this long [s], so a late command or a stalled '
                              'controller does not leave the arm behind its reference '
                              '(docs/bridge_safety.md); 0 = off'),
+    'autostart': (True, 'configure at start: build and open the backend (the drives boot), '
+                        'DISABLED, lifecycle inactive; false: start unconfigured and wait for '
+                        'the lifecycle configure transition. Activation (enable) is never '
+                        'automatic'),
     'realtime_priority': (50, 'SCHED_FIFO priority of every thread (1..99), memory locked; '
                               '0 = off. Not permitted -> WARN and normal scheduling'),
     'supervisor.position_margin_rad': (0.02, 'margin [rad] inside the URDF position limits; '
@@ -192,22 +199,98 @@ PARAMETERS = {
 }
 
 
-class HardwareBridge(Node):
-    """The bridge node: one backend, validated commands, watchdog, states and diagnostics out."""
+class HardwareBridge(LifecycleNode):
+    """The bridge node: one backend, validated commands, watchdog, states and diagnostics out.
+
+    A managed (lifecycle) node: configure builds and opens the backend (the drives boot) and
+    starts the cycle, DISABLED; activate enables; deactivate disables; cleanup closes the
+    backend; shutdown closes it from any state. With `autostart` (the default) it configures
+    itself at start, so a plain `ros2 run` comes up as before; activation is never automatic.
+    The enable and disable services stay as the short path: in `inactive` they take the
+    activate / deactivate transition, so the lifecycle state and the drives agree.
+    """
 
     def __init__(self, backend: Optional[Backend] = None) -> None:
         super().__init__('hardware_bridge')
         self.backend: Optional[Backend] = None
         self._closed = False
+        self._given_backend = backend
+        self._entities: list = []
+        self._configure_error: Optional[BaseException] = None
+        self._service_response = None
+        self._following = False
         try:
-            self._setup(backend)
+            self._declare_parameters()
+            if self._params['autostart'] and \
+                    self.trigger_configure() is not TransitionCallbackReturn.SUCCESS:
+                raise self._configure_error or HardwareError('configure failed (see the log)')
         except BaseException:
             self.destroy_node()
             raise
 
+    # -- lifecycle -----------------------------------------------------------------------------
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Build and open the backend (the drives boot), start the cycle: DISABLED."""
+        self._configure_error = None
+        try:
+            self._setup(self._given_backend)
+        except Exception as err:  # noqa: BLE001 - a failed transition, reported, never a crash
+            self._configure_error = err
+            self.get_logger().error(f'configure failed: {type(err).__name__}: {err}')
+            self._teardown()
+            return TransitionCallbackReturn.FAILURE
+        _apply_realtime(self)
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Enable the drives (restart inhibit: refused after a quick stop or fault)."""
+        response = self._enable(self._service_response or Trigger.Response())
+        return TransitionCallbackReturn.SUCCESS if response.success else \
+            TransitionCallbackReturn.FAILURE
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Disable the drives; succeeds when they end unpowered (DISABLED, or FAULT). When the
+        bridge itself left ENABLED (quick stop, watchdog, supervisor), only the state follows."""
+        if self._following:
+            return TransitionCallbackReturn.SUCCESS
+        response = self._transition('disable', self.backend.disable, BridgeState.DISABLED,
+                                    self._service_response or Trigger.Response())
+        return TransitionCallbackReturn.SUCCESS if response.success or \
+            self.state is BridgeState.FAULT else TransitionCallbackReturn.FAILURE
+
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Close the backend (drives to Switch on disabled, bus released), stop the cycle."""
+        return self._teardown()
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        return self._teardown()
+
+    def on_error(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self.get_logger().error('lifecycle error: closing the backend')
+        return self._teardown()
+
+    def _teardown(self) -> TransitionCallbackReturn:
+        """Close the backend and destroy the configured topics, services and timer."""
+        ok = TransitionCallbackReturn.SUCCESS
+        try:
+            self.close()
+        except HardwareError:
+            ok = TransitionCallbackReturn.FAILURE
+        for entity in reversed(self._entities):
+            for destroy in (self.destroy_timer, self.destroy_service, self.destroy_subscription,
+                            self.destroy_publisher):
+                if destroy(entity):
+                    break
+        self._entities = []
+        self.backend = None
+        return ok
+
+    def _lifecycle_label(self) -> str:
+        return self._state_machine.current_state[1]
+
     def _setup(self, backend: Optional[Backend]) -> None:
         self._emulated_arm_sim = None
-        self._declare_parameters()
+        self._closed = False
         p = self._params
         from exo_description import load_robot
         self.robot = load_robot(p['robot'])
@@ -258,19 +341,24 @@ class HardwareBridge(Node):
         self._last_command_status_s = -math.inf
         self.backend.open()
 
+        keep = self._entities.append
         self._pub_joints = self.create_publisher(JointState, topics.JOINT_STATES, qos.STATE)
+        keep(self._pub_joints)
         self._pub_cables = (self.create_publisher(JointState, topics.CABLE_STATES, qos.STATE)
                             if self.cable_driven else None)
+        if self._pub_cables is not None:
+            keep(self._pub_cables)
         self._pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
                                                qos.DIAGNOSTICS)
+        keep(self._pub_diag)
         cmd_topic = topics.CABLE_COMMAND if self.cable_driven else topics.JOINT_COMMAND
         self._cmd_topic = cmd_topic
-        self.create_subscription(JointState, cmd_topic, self._on_command, qos.COMMAND)
+        keep(self.create_subscription(JointState, cmd_topic, self._on_command, qos.COMMAND))
         for srv, handler in ((topics.SRV_ENABLE, self._srv_enable),
                              (topics.SRV_DISABLE, self._srv_disable),
                              (topics.SRV_RESET_FAULT, self._srv_reset_fault),
                              (topics.SRV_QUICK_STOP, self._srv_quick_stop)):
-            self.create_service(Trigger, '~/' + srv.split('/', 1)[1], handler)
+            keep(self.create_service(Trigger, '~/' + srv.split('/', 1)[1], handler))
 
         self._last_rejection: Optional[tuple] = None
         self._command_ages_s: collections.deque = collections.deque(maxlen=200)
@@ -288,7 +376,7 @@ class HardwareBridge(Node):
         self._achieved_hz = 0.0
         self._last_cycle_s: Optional[float] = None
         self._last_state = self.state
-        self.create_timer(self._period_s, self._cycle)
+        keep(self.create_timer(self._period_s, self._cycle))
         self.get_logger().info(
             f'hardware_bridge up: robot={self.robot.name} mode={p["mode"]} '
             f'rate_hz={p["rate_hz"]:g} actuators={list(self.backend.names)} '
@@ -553,6 +641,12 @@ class HardwareBridge(Node):
         state = self.state
         if state is not self._last_state:
             self.get_logger().info(f'state {self._last_state.name} -> {state.name}')
+            if state is not BridgeState.ENABLED and self._lifecycle_label() == 'active':
+                self._following = True      # a stop the bridge made: lifecycle follows
+                try:
+                    self.trigger_deactivate()
+                finally:
+                    self._following = False
             if state is not BridgeState.ENABLED:
                 self.watchdog.disarm()
                 self._pending, self._effort_born_ns, self._hold = None, None, None
@@ -834,7 +928,8 @@ class HardwareBridge(Node):
         state = self.state
         level = {BridgeState.ENABLED: Level.OK, BridgeState.DISABLED: Level.OK,
                  BridgeState.QUICK_STOP: Level.WARN, BridgeState.FAULT: Level.ERROR}[state]
-        values = {'state': state.name, 'mode': self._params['mode'], 'robot': self.robot.name,
+        values = {'state': state.name, 'lifecycle': self._lifecycle_label(),
+                  'mode': self._params['mode'], 'robot': self.robot.name,
                   'rate_hz': f"{self._params['rate_hz']:g}",
                   'achieved_hz': f'{self._achieved_hz:.2f}', 'cycles': self._cycles,
                   'late_cycles': self._late_cycles, 'backend_state': self.backend.state.name}
@@ -939,6 +1034,21 @@ class HardwareBridge(Node):
         return response
 
     def _srv_enable(self, request, response):
+        """The short path to `activate`: in lifecycle `inactive` it takes that transition."""
+        if self._lifecycle_label() == 'inactive':
+            return self._via_lifecycle(self.trigger_activate, response)
+        return self._enable(response)
+
+    def _via_lifecycle(self, trigger, response):
+        """Take a lifecycle transition whose callback answers `response`."""
+        self._service_response = response
+        try:
+            trigger()
+        finally:
+            self._service_response = None
+        return response
+
+    def _enable(self, response):
         state = self.state
         if state is BridgeState.FAULT:
             why = f' ({self._latched["message"]})' if self._latched is not None else ''
@@ -986,6 +1096,9 @@ class HardwareBridge(Node):
         self.watchdog.feed(t, cmd.interface)
 
     def _srv_disable(self, request, response):
+        """The short path to `deactivate`: in lifecycle `active` it takes that transition."""
+        if self._lifecycle_label() == 'active':
+            return self._via_lifecycle(self.trigger_deactivate, response)
         return self._transition('disable', self.backend.disable, BridgeState.DISABLED, response)
 
     def _srv_quick_stop(self, request, response):
@@ -1106,7 +1219,6 @@ def main(args=None) -> int:
     code = 0
     try:
         node = HardwareBridge()
-        _apply_realtime(node)
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
