@@ -15,6 +15,7 @@ from typing import Any, Callable
 
 import numpy as np
 import rclpy
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
@@ -53,7 +54,11 @@ def run(node, opts: argparse.Namespace) -> None:
     _wait(node, lambda: len(commands) >= 20, 60.0, 'a steady joint_command stream')
 
     def recorder_ready() -> bool:
-        names = {n for n, _ in node.get_subscriber_names_and_types_by_node(opts.recorder, '/')}
+        try:
+            pairs = node.get_subscriber_names_and_types_by_node(opts.recorder, '/')
+        except _rclpy.NodeNameNonExistentError:   # not discovered from this host yet
+            return False
+        names = {n for n, _ in pairs}
         return all(f'/{t}' in names for t in opts.record)
     _wait(node, recorder_ready, 60.0, f'{opts.recorder} on every one of {opts.record}')
     print('recorder subscribed', flush=True)
