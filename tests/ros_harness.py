@@ -199,6 +199,30 @@ class RosHarness:
         return self.wait_for(lambda: future.result() if future.done() else None, timeout_s,
                              f'response of {name}')
 
+    def lifecycle_state(self, node_name: str) -> str:
+        """The lifecycle state label of a managed node (`/NAME/get_state`)."""
+        from lifecycle_msgs.srv import GetState
+        return self.call_service(GetState, f'/{node_name}/get_state').current_state.label
+
+    def lifecycle_change(self, node_name: str, transition_id: int) -> bool:
+        """Ask a managed node for a transition (`/NAME/change_state`); True if it was taken."""
+        from lifecycle_msgs.srv import ChangeState
+        req = ChangeState.Request()
+        req.transition.id = transition_id
+        return self.call_service(ChangeState, f'/{node_name}/change_state', req).success
+
+    def assert_quiet_after_now(self, stream: list, what: str, quiet_s: float = 0.5) -> None:
+        """No message of `stream` is stamped later than now, over the next `quiet_s` of the
+        harness clock (messages already on their way may still arrive: the stamps tell them
+        apart)."""
+        clock = self.node.get_clock()
+        t0 = clock.now().nanoseconds
+        self.wait_for(lambda: clock.now().nanoseconds - t0 > quiet_s * 1e9, 30.0,
+                      f'{quiet_s:g} s to pass')
+        late = [m for m in list(stream)
+                if m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec > t0]
+        assert not late, f'{what}: {len(late)} stamped after it'
+
     def close(self) -> None:
         for p in self.processes:
             p.stop()

@@ -6,33 +6,13 @@ from exo_description import load_robot
 from exo_msgs_py import qos, topics
 from exo_msgs_py.conversions import arrays_to_joint_state
 from lifecycle_msgs.msg import Transition
-from lifecycle_msgs.srv import ChangeState, GetState
 from sensor_msgs.msg import JointState
 
 pytestmark = pytest.mark.ros
 
+CONTROLLER = 'joint_controller'
+
 REHAB4 = load_robot('rehab4')
-
-
-def lifecycle(ros) -> str:
-    return ros.call_service(GetState, '/joint_controller/get_state').current_state.label
-
-
-def change(ros, transition_id: int) -> bool:
-    req = ChangeState.Request()
-    req.transition.id = transition_id
-    return ros.call_service(ChangeState, '/joint_controller/change_state', req).success
-
-
-def wait_quiet(ros, stream, what: str) -> None:
-    """No message of `stream` is stamped later than now, over the next 0.5 s of the test's
-    clock (messages already on their way may still arrive: the stamps tell them apart)."""
-    clock = ros.node.get_clock()
-    t0 = clock.now().nanoseconds
-    ros.wait_for(lambda: clock.now().nanoseconds - t0 > 500_000_000, 30, '0.5 s to pass')
-    late = [m for m in list(stream)
-            if m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec > t0]
-    assert not late, f'{what}: {len(late)} stamped after it'
 
 
 def test_commands_flow_only_while_active_and_every_transition_answers(ros):
@@ -47,25 +27,25 @@ def test_commands_flow_only_while_active_and_every_transition_answers(ros):
     cmds = ros.subscribe(JointState, topics.JOINT_COMMAND, qos.COMMAND)
     diags = ros.subscribe(DiagnosticArray, topics.DIAGNOSTICS, qos.DIAGNOSTICS)
 
-    assert lifecycle(ros) == 'unconfigured'
-    wait_quiet(ros, diags, 'diagnostics before configure')
-    assert change(ros, Transition.TRANSITION_CONFIGURE)
-    assert lifecycle(ros) == 'inactive'
+    assert ros.lifecycle_state(CONTROLLER) == 'unconfigured'
+    ros.assert_quiet_after_now(diags, 'diagnostics before configure')
+    assert ros.lifecycle_change(CONTROLLER, Transition.TRANSITION_CONFIGURE)
+    assert ros.lifecycle_state(CONTROLLER) == 'inactive'
     ros.wait_for(lambda: len(diags) >= 3, 30, 'diagnostics of the configured loop')
     assert not cmds, 'joint_command while inactive'
 
-    assert change(ros, Transition.TRANSITION_ACTIVATE)
+    assert ros.lifecycle_change(CONTROLLER, Transition.TRANSITION_ACTIVATE)
     ros.wait_for(lambda: len(cmds) >= 20, 30, 'joint_command once active')
     g = REHAB4.gravity_torque(q)
     ros.wait_for(lambda: np.allclose(cmds[-1].effort, g, atol=1e-6), 30, 'the hold, ramped in')
     assert np.max(np.abs(cmds[0].effort)) < np.max(np.abs(g))          # it ramps in from 0
 
-    assert change(ros, Transition.TRANSITION_DEACTIVATE)
-    assert lifecycle(ros) == 'inactive'
-    wait_quiet(ros, cmds, 'joint_command after deactivate')
-    assert change(ros, Transition.TRANSITION_CLEANUP)
-    assert lifecycle(ros) == 'unconfigured'
-    wait_quiet(ros, diags, 'diagnostics after cleanup')
-    assert change(ros, Transition.TRANSITION_UNCONFIGURED_SHUTDOWN)
-    assert lifecycle(ros) == 'finalized'
+    assert ros.lifecycle_change(CONTROLLER, Transition.TRANSITION_DEACTIVATE)
+    assert ros.lifecycle_state(CONTROLLER) == 'inactive'
+    ros.assert_quiet_after_now(cmds, 'joint_command after deactivate')
+    assert ros.lifecycle_change(CONTROLLER, Transition.TRANSITION_CLEANUP)
+    assert ros.lifecycle_state(CONTROLLER) == 'unconfigured'
+    ros.assert_quiet_after_now(diags, 'diagnostics after cleanup')
+    assert ros.lifecycle_change(CONTROLLER, Transition.TRANSITION_UNCONFIGURED_SHUTDOWN)
+    assert ros.lifecycle_state(CONTROLLER) == 'finalized'
     assert 'Traceback' not in proc.log()
