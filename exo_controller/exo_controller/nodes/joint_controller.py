@@ -236,7 +236,6 @@ class JointController(LifecycleNode):
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.names = tuple(self.robot.joint_names)
         self._configure_error: Optional[BaseException] = None
-        self._robot_name = robot_name
 
     def _build(self) -> None:
         """The loop and its topics and timer (configure)."""
@@ -268,8 +267,7 @@ class JointController(LifecycleNode):
         self._last_cycle_s = -1e9
         self.timer = self.create_timer(1.0 / self.params.rate_hz, self._on_timer)
         keep(self.timer)
-        robot_name = self._robot_name
-        self.get_logger().info(f'{robot_name}: law {self.params.law} at {self.params.rate_hz} Hz, '
+        self.get_logger().info(f'{self.robot.name}: law {self.params.law} at {self.params.rate_hz} Hz, '
                                f'command_timeout {self.params.command_timeout_s} s')
 
     # -- runtime tuning ----------------------------------------------------------------
