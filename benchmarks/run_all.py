@@ -29,6 +29,7 @@ BENCHES = [
     ('bench_loop_margin.py', ['--iterations', '2', '--max-delay', '0.08']),
     ('bench_bridge_rt.py', ['--seconds', '1']),
     ('bench_dds_repair.py', ['--trials', '3']),
+    ('bench_dds_discovery.py', ['--trials', '4']),
 ]
 
 

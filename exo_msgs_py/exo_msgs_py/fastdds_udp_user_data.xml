@@ -4,6 +4,21 @@
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <participant profile_name="exo_udp_user_data" is_default_profile="true">
     <rtps>
+      <!-- A participant announces itself (SPDP) every 0.5 s instead of Fast DDS's 3 s. With
+           the 3 s period, a writer in a freshly started process (a planner, a recorder)
+           matched an already running subscriber 0.65-2.8 s later in 18 of 50 trials on this
+           suite's 2-core test machine, quiet or busy, and a trajectory published in that
+           window reached the joint_controller up to 2.1 s late, which it must reject as stale.
+           With 0.5 s: 0 late matches in 50 trials, every plan within 52 ms
+           (benchmarks/bench_dds_discovery.py). -->
+      <builtin>
+        <discovery_config>
+          <leaseAnnouncement>
+            <sec>0</sec>
+            <nanosec>500000000</nanosec>
+          </leaseAnnouncement>
+        </discovery_config>
+      </builtin>
       <defaultUnicastLocatorList>
         <locator>
           <udpv4>

@@ -134,6 +134,8 @@ def test_goals_give_a_validated_trajectory_its_path_and_metrics(ros, robot):
     assert st.level == Level.OK
     assert float(st.values['max_tracking_error_m']) < 1e-6
     assert float(st.values['pe_range_j']) < 1e-6
+    # how many subscribers the plan went to when it was published, in the values and the text
+    assert f"published to {int(st.values['subscribers'])} matched subscriber" in st.message
 
     # a stamped Path of waypoints: the stamps are the times
     p0 = robot.end_point(np.array(THETA0))

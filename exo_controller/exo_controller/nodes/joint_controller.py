@@ -335,19 +335,20 @@ class JointController(LifecycleNode):
             return
         self.loop.set_reference(ref)
         traj = ref.trajectory
+        # where a late plan lost its time: in transit (DDS discovery, repairs) or waiting for
+        # this node's executor
+        sent_ns = info.get('source_timestamp') or 0
+        received_ns = info.get('received_timestamp') or wall_ns
+        stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        timing = (f'published {(received_ns - sent_ns) * 1e-9:.3f} s before it was received, '
+                  f'taken {(wall_ns - received_ns) * 1e-9:.3f} s after that, its start '
+                  f'{(stamp_ns - self.get_clock().now().nanoseconds) * 1e-9:+.3f} s from now')
         if self.loop.reference_error:
-            self.get_logger().error(self.loop.reference_error, throttle_duration_sec=2.0)
+            self.get_logger().error(f'{self.loop.reference_error} ({timing})',
+                                    throttle_duration_sec=2.0)
         else:
-            # where a late plan lost its time: in transit (DDS, repairs) or waiting for this
-            # node's executor
-            sent_ns = info.get('source_timestamp') or 0
-            received_ns = info.get('received_timestamp') or wall_ns
-            stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-            self.get_logger().info(
-                f'trajectory of {len(arr.times_s)} points, {traj.duration_s:.2f} s: published '
-                f'{(received_ns - sent_ns) * 1e-9:.3f} s before it was received, taken '
-                f'{(wall_ns - received_ns) * 1e-9:.3f} s after that, its start '
-                f'{(stamp_ns - self.get_clock().now().nanoseconds) * 1e-9:+.3f} s from now')
+            self.get_logger().info(f'trajectory of {len(arr.times_s)} points, '
+                                   f'{traj.duration_s:.2f} s: {timing}')
 
     def _on_goal(self, msg: PointStamped) -> None:
         """A VSDH target: in base_link (empty frame_id = base_link) and reachable, else hold."""

@@ -247,13 +247,21 @@ class PlannerNode(Node):
         # for a planner starved by the real-time loops, and that came out of the start delay
         stamp_ns = self.get_clock().now().nanoseconds + self.start_delay_ns
         traj.header.stamp = ns_to_time(stamp_ns)
+        # a subscriber not yet matched gets the plan (transient local) only when it matches,
+        # possibly after its start: such a late plan is rejected as stale by the controller
+        matched = self.pub_traj.get_subscription_count()
+        values['subscribers'] = str(matched)
         self.pub_traj.publish(traj)
         self.pub_path.publish(restamp_path(path, stamp_ns))
         level = Level.OK if plan.status.value == 'ok' else Level.WARN
         self._last_message = (f'{goal}: planned {plan.method}, {plan.times_s.size} points over '
-                              f'{plan.duration_s:.3f} s ({plan.message})')
+                              f'{plan.duration_s:.3f} s ({plan.message}); published to '
+                              f'{matched} matched subscriber{"" if matched == 1 else "s"}')
+        if not matched:
+            self._last_message += (' (none yet: one that matches later gets it late and may '
+                                   'reject it as stale)')
         self._diag(level, self._last_message, values)
-        self.get_logger().info(self._last_message)
+        (self.get_logger().info if matched else self.get_logger().warn)(self._last_message)
         return True
 
     def _reject(self, goal: str, reason: str, values: Optional[dict] = None) -> bool:
