@@ -18,7 +18,7 @@
            matched an already running subscriber 0.65-2.8 s later in 18 of 50 trials on this
            suite's 2-core test machine, quiet or busy, and a trajectory published in that
            window reached the joint_controller up to 2.1 s late, which it must reject as stale.
-           With 0.5 s: 0 late matches in 50 trials, every plan within 52 ms
+           With 0.5 s: every match within 0.21 s in 50 trials, every plan within 52 ms
            (benchmarks/bench_dds_discovery.py). -->
       <builtin>
         <discovery_config>
