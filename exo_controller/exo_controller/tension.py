@@ -43,20 +43,22 @@ from __future__ import annotations
 import enum
 import time
 from dataclasses import dataclass, replace
+from operator import mul
 from typing import Optional
 
 import clarabel
 import numpy as np
 import osqp
 import scipy.sparse as sp
-from scipy.optimize import linprog, lsq_linear
+from scipy.optimize import linprog
 
 from .errors import ControllerInputError
 from .feasibility import check_bounds, nullspace_split
 from .polygon_qp import feasible_tol, min_norm_2d, min_sum_2d
 from .safety import check_vector
 
-__all__ = ['AllocationMethod', 'AllocationResult', 'TensionSolver', 'TensionAllocator']
+__all__ = ['AllocationMethod', 'AllocationResult', 'TensionSolver', 'TensionAllocator',
+           'bounded_least_squares']
 
 _OSQP_SETTINGS = dict(verbose=False, polishing=True, eps_abs=1e-4, eps_rel=1e-4,
                       max_iter=4000, warm_starting=True, polish_refine_iter=5)
@@ -335,8 +337,8 @@ class TensionSolver:
         return np.asarray(solution.x, dtype=float)
 
     def _nearest(self, jac, tau):
-        res = lsq_linear(jac, tau, bounds=(self.t_min, self.t_max), method='bvls')
-        x = np.clip(res.x, self.t_min, self.t_max)
+        x = np.clip(bounded_least_squares(jac, tau, self.t_min, self.t_max),
+                    self.t_min, self.t_max)
         feasible = float(np.max(np.abs(jac @ x - tau))) <= self.residual_tol_nm
         return x, feasible, 'feasible: bvls' if feasible else 'infeasible: bvls'
 
@@ -441,3 +443,143 @@ class TensionAllocator:
         q = check_vector(q, self.robot.nq, 'q')
         zero = np.zeros(self.robot.nq)
         return self.allocate(q, self.robot.gravity_torque(q), zero, zero)
+
+
+_GRAM_RTOL = 1e-6     # Cholesky pivot / diagonal below this: leave the sub-solve to numpy's lstsq
+
+
+def _chol_solve(gram: list, rhs: list) -> Optional[list]:
+    """z with gram z = rhs (k x k nested lists, symmetric positive definite) by Cholesky; None
+    when a pivot is below _GRAM_RTOL of its diagonal entry (singular or ill conditioned)."""
+    k = len(rhs)
+    low = [[0.0] * k for _ in range(k)]
+    for i in range(k):
+        gi, li = gram[i], low[i]
+        for j in range(i + 1):
+            lj = low[j]
+            s = gi[j]
+            for p in range(j):
+                s -= li[p] * lj[p]
+            if i == j:
+                if s <= _GRAM_RTOL * gi[i]:
+                    return None
+                li[i] = s ** 0.5
+            else:
+                li[j] = s / lj[j]
+    y = [0.0] * k
+    for i in range(k):
+        s = rhs[i]
+        li = low[i]
+        for p in range(i):
+            s -= li[p] * y[p]
+        y[i] = s / li[i]
+    for i in range(k - 1, -1, -1):
+        s = y[i]
+        for p in range(i + 1, k):
+            s -= low[p][i] * y[p]
+        y[i] = s / low[i][i]
+    return y
+
+
+def bounded_least_squares(jacobian: np.ndarray, tau: np.ndarray, t_min: np.ndarray,
+                          t_max: np.ndarray, tol: float = 1e-10) -> np.ndarray:
+    """argmin ||A T - tau||_2 over t_min <= T <= t_max: the same steps as scipy's
+    `lsq_linear(A, tau, (t_min, t_max), method='bvls')` (Stark-Parker BVLS, its initialisation,
+    stopping rules and iteration limit), so the same T, also where the minimiser is not unique.
+
+    Written for the few-cable case: every sub-problem is a k x k Cholesky solve in plain floats
+    (the Gram matrix of the free columns, or A_F A_F^T for the minimum-norm solution when more
+    columns than rows are free) instead of an SVD per step; an ill-conditioned sub-problem goes
+    to numpy's lstsq as in scipy.
+    """
+    rows, n = jacobian.shape
+    a = jacobian.tolist()
+    at = jacobian.T.tolist()
+    bl = tau.tolist()
+    lo = t_min.tolist()
+    hi = t_max.tolist()
+    gram = (jacobian.T @ jacobian).tolist()
+    atb = (jacobian.T @ tau).tolist()
+
+    def lsq(free, xb, rcond=None):
+        """lstsq(A[:, free], tau - A xb), xb zero on the free columns."""
+        if len(free) <= rows:
+            rhs = [atb[i] - sum(map(mul, gram[i], xb)) for i in free]
+            z = _chol_solve([[gram[i][j] for j in free] for i in free], rhs)
+            if z is not None:
+                return z
+        else:
+            target = [b - sum(map(mul, row, xb)) for row, b in zip(a, bl)]
+            a_free = [[row[j] for j in free] for row in a]
+            w = _chol_solve([[sum(map(mul, ar, ac)) for ac in a_free] for ar in a_free], target)
+            if w is not None:
+                return [sum(map(mul, at[j], w)) for j in free]
+        target = tau - jacobian @ np.array(xb)
+        return np.linalg.lstsq(jacobian[:, free], target, rcond=rcond)[0].tolist()
+
+    def cost_grad(x):
+        r = [sum(map(mul, row, x)) - b for row, b in zip(a, bl)]
+        return 0.5 * sum(map(mul, r, r)), [sum(map(mul, col, r)) for col in at]
+
+    x = lsq(list(range(n)), [0.0] * n, rcond=-1)
+    if all(lo[j] <= x[j] <= hi[j] for j in range(n)):
+        return np.array(x)
+    on_bound = [0] * n
+    for j in range(n):
+        if x[j] <= lo[j]:
+            x[j], on_bound[j] = lo[j], -1
+        elif x[j] >= hi[j]:
+            x[j], on_bound[j] = hi[j], 1
+    free = [j for j in range(n) if on_bound[j] == 0]
+    cost, grad = cost_grad(x)
+    iteration = 0
+    while free:          # initialisation: the free variables' LS solution made feasible
+        iteration += 1
+        z = lsq(free, [0.0 if on_bound[j] == 0 else x[j] for j in range(n)])
+        keep = []
+        for zi, j in zip(z, free):
+            if zi < lo[j]:
+                x[j], on_bound[j] = lo[j], -1
+            elif zi > hi[j]:
+                x[j], on_bound[j] = hi[j], 1
+            else:
+                x[j] = zi
+                keep.append(j)
+        cost, grad = cost_grad(x)
+        if len(keep) == len(free):
+            break
+        free = keep
+
+    def optimality(g):
+        return max(abs(g[j]) if on_bound[j] == 0 else g[j] * on_bound[j] for j in range(n))
+
+    opt = optimality(grad)
+    for _ in range(iteration, n + iteration):
+        if opt < tol:
+            break
+        signed = [g * b for g, b in zip(grad, on_bound)]
+        on_bound[max(range(n), key=signed.__getitem__)] = 0     # first maximum, as np.argmax
+        while True:
+            free = [j for j in range(n) if on_bound[j] == 0]
+            z = lsq(free, [0.0 if on_bound[j] == 0 else x[j] for j in range(n)])
+            low_v = [i for i, j in enumerate(free) if z[i] < lo[j]]
+            high_v = [i for i, j in enumerate(free) if z[i] > hi[j]]
+            if not low_v and not high_v:
+                for zi, j in zip(z, free):
+                    x[j] = zi
+                break
+            x_free = [x[j] for j in free]
+            alphas = ([(lo[free[i]] - x_free[i]) / (z[i] - x_free[i]) for i in low_v]
+                      + [(hi[free[i]] - x_free[i]) / (z[i] - x_free[i]) for i in high_v])
+            best = min(range(len(alphas)), key=alphas.__getitem__)
+            alpha = alphas[best]
+            for i, j in enumerate(free):
+                x[j] = x_free[i] * (1 - alpha) + alpha * z[i]
+            on_bound[free[(low_v + high_v)[best]]] = -1 if best < len(low_v) else 1
+        cost_new, grad = cost_grad(x)
+        stop = cost - cost_new < tol * cost
+        cost = cost_new
+        opt = optimality(grad)
+        if stop:
+            break
+    return np.array(x)

@@ -1,0 +1,91 @@
+"""The nearest admissible tensions (bounded least squares) against scipy's BVLS, step for step."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.optimize import lsq_linear
+
+from exo_controller.tension import TensionSolver, bounded_least_squares
+
+SAME_N = 1e-9     # [N] the port takes scipy's steps: the same T up to rounding
+
+
+@pytest.fixture(scope='module')
+def robot():
+    from exo_description.model import load_robot
+    return load_robot('cable4')
+
+
+def scipy_bvls(jac, tau, lo, hi):
+    return np.clip(lsq_linear(jac, tau, bounds=(lo, hi), method='bvls').x, lo, hi)
+
+
+def test_cable4_infeasible_states_give_scipys_bvls_tensions(robot):
+    """2000 random cable4 states, about 15 % infeasible; cable4's Jacobian has structural zeros
+    (the shoulder cables do not reach the elbow), so some nearest sets are segments: the port
+    must pick scipy's point there too, not just one of the same residual."""
+    rng = np.random.default_rng(4)
+    lo, hi = robot.tension_min, robot.tension_max
+    solver = TensionSolver(robot.nq, len(robot.cable_names), lo, hi)
+    checked = 0
+    for _ in range(2000):
+        q = rng.uniform(robot.lower, robot.upper)
+        jac = robot.cable_jacobian(q)
+        tau = jac @ rng.uniform(lo, hi) + rng.normal(scale=0.55, size=robot.nq)
+        res = solver.solve(jac, tau)
+        if res.feasible:
+            continue
+        checked += 1
+        ref = scipy_bvls(jac, tau, lo, hi)
+        np.testing.assert_allclose(res.tensions_n, ref, rtol=0.0, atol=SAME_N)
+        assert res.status == 'infeasible: bvls'
+    assert 200 <= checked <= 450
+
+
+@pytest.mark.parametrize('shape', [(4, 6), (3, 6), (2, 5), (4, 8), (6, 6), (4, 4)])
+def test_random_problems_of_other_shapes_match_scipy(shape):
+    rng = np.random.default_rng(sum(shape))
+    n, m = shape
+    for _ in range(200):
+        jac = rng.normal(scale=0.05, size=shape)
+        lo = rng.uniform(0.0, 10.0, size=m)
+        hi = lo + rng.uniform(1.0, 150.0, size=m)
+        tau = jac @ rng.uniform(lo - 50.0, hi + 50.0)
+        got = np.clip(bounded_least_squares(jac, tau, lo, hi), lo, hi)
+        np.testing.assert_allclose(got, scipy_bvls(jac, tau, lo, hi), rtol=0.0, atol=SAME_N)
+
+
+def test_degenerate_jacobians_match_scipy():
+    """Repeated columns, a zero column, rank 1 and rank 2: ill-conditioned sub-problems go to
+    numpy's lstsq as in scipy, and the result is scipy's."""
+    rng = np.random.default_rng(9)
+    lo, hi = np.full(6, 5.0), np.full(6, 100.0)
+    base = rng.normal(scale=0.05, size=(4, 6))
+    repeated = base.copy()
+    repeated[:, 3] = repeated[:, 1]
+    zero_col = base.copy()
+    zero_col[:, 2] = 0.0
+    rank1 = np.outer(rng.normal(size=4), rng.normal(size=6)) * 0.05
+    rank2 = base[:, :2] @ rng.normal(size=(2, 6))
+    for jac in (repeated, zero_col, rank1, rank2, np.zeros((4, 6))):
+        for _ in range(40):
+            tau = rng.normal(scale=20.0, size=4)
+            got = np.clip(bounded_least_squares(jac, tau, lo, hi), lo, hi)
+            np.testing.assert_allclose(got, scipy_bvls(jac, tau, lo, hi), rtol=0.0, atol=SAME_N)
+
+
+def test_inside_the_box_the_unconstrained_minimum_norm_solution_is_returned():
+    rng = np.random.default_rng(2)
+    jac = rng.normal(scale=0.05, size=(4, 6))
+    t = rng.uniform(40.0, 60.0, size=6)
+    got = bounded_least_squares(jac, jac @ t, np.full(6, 5.0), np.full(6, 100.0))
+    np.testing.assert_allclose(got, np.linalg.pinv(jac) @ (jac @ t), atol=1e-9)
+
+
+def test_nan_torque_is_rejected_naming_the_field():
+    from exo_controller.errors import ControllerInputError
+    solver = TensionSolver(4, 6, 5.0, 100.0)
+    with pytest.raises(ControllerInputError, match='tau'):
+        solver.nearest(np.full((4, 6), 0.05), [np.nan, 0.0, 0.0, 0.0])
+    with pytest.raises(ControllerInputError, match='jacobian'):
+        solver.nearest(np.full((4, 6), np.nan), [0.0, 0.0, 0.0, 0.0])
