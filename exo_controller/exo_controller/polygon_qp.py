@@ -21,7 +21,8 @@ from typing import Optional
 
 import numpy as np
 
-__all__ = ['feasible_tol', 'min_norm_2d', 'min_sum_2d', 'vertices_2d']
+__all__ = ['feasible_tol', 'min_norm_2d', 'min_norm_2d_enumerated', 'min_sum_2d',
+           'vertices_2d']
 
 _PARALLEL = 1e-12      # |det| of two line normals (unit-bounded rows of N) below this: parallel
 _REL_TOL = 1e-10       # bound tolerance relative to max(1 N, |t_max|)
@@ -85,6 +86,17 @@ def min_norm_2d(t_p: np.ndarray, null_basis: np.ndarray, t_min: np.ndarray, t_ma
     t_u = t_p + null_basis @ a_u
     if (t_u >= t_min - tol).all() and (t_u <= t_max + tol).all():
         return t_u
+    return _nearest_on_violated_lines(t_u, null_basis, t_min, t_max, tol)
+
+
+def min_norm_2d_enumerated(t_p: np.ndarray, null_basis: np.ndarray, t_min: np.ndarray,
+                           t_max: np.ndarray, tol: float) -> Optional[np.ndarray]:
+    """`min_norm_2d` by enumerating every edge projection and vertex at once (numpy); the
+    cross-check of the violated-lines walk."""
+    a_u = -(null_basis.T @ t_p)
+    t_u = t_p + null_basis @ a_u
+    if (t_u >= t_min - tol).all() and (t_u <= t_max + tol).all():
+        return t_u
     m = t_p.shape[0]
     # ||T||^2 = ||t_u||^2 + ||a - a_u||^2. Edge candidates: a_u projected onto the 2m lines
     # N_i a = bound_i - t_p,i; vertex candidates: the pairwise intersections
@@ -102,6 +114,69 @@ def min_norm_2d(t_p: np.ndarray, null_basis: np.ndarray, t_min: np.ndarray, t_ma
     d = cand - a_u[:, None]
     cost = np.where(ok, d[0] * d[0] + d[1] * d[1], np.inf)
     return tensions[:, int(np.argmin(cost))]
+
+
+def _nearest_on_violated_lines(t_u: np.ndarray, null_basis: np.ndarray, t_min: np.ndarray,
+                               t_max: np.ndarray, tol: float) -> Optional[np.ndarray]:
+    """The min-norm optimum when t_u is outside: the nearest point to a_u on the admissible
+    segment of the line of each bound t_u violates; None when no such segment exists (empty).
+
+    Exact: at the optimum some active bound is violated by t_u (a_u - a* is a non-negative
+    combination of the active bounds' outward normals and has positive length), and the nearest
+    point of that bound's admissible segment is then the optimum. Plain floats: for 6 cables a
+    few microseconds, against the full enumeration's few dozen numpy calls.
+    """
+    n0, n1 = null_basis[:, 0].tolist(), null_basis[:, 1].tolist()
+    tu, lo, hi = t_u.tolist(), t_min.tolist(), t_max.tolist()
+    m = len(tu)
+    best, best_cost = None, float('inf')
+    for i in range(m):
+        if tu[i] < lo[i] - tol:
+            bound = lo[i]
+        elif tu[i] > hi[i] + tol:
+            bound = hi[i]
+        else:
+            continue
+        a0, a1 = n0[i], n1[i]
+        norm2 = a0 * a0 + a1 * a1
+        if norm2 <= _PARALLEL:
+            continue
+        step = (bound - tu[i]) / norm2
+        d0, d1 = a0 * step, a1 * step        # a_u to its projection on line i, in a
+        # along line i: T(s) = T_p + s D, D = N (-a1, a0); admissible s in [s_lo, s_hi],
+        # exact (the vertices) and widened by tol (whether the segment exists)
+        s_lo = w_lo = -float('inf')
+        s_hi = w_hi = float('inf')
+        t_p, slope = [], []
+        for j in range(m):
+            tj = tu[j] + n0[j] * d0 + n1[j] * d1
+            dj = a0 * n1[j] - a1 * n0[j]
+            t_p.append(tj)
+            slope.append(dj)
+            if j == i:
+                continue
+            if abs(dj) <= _PARALLEL:
+                if not lo[j] - tol <= tj <= hi[j] + tol:
+                    w_lo, w_hi = 1.0, 0.0
+                    break
+                continue
+            inv = 1.0 / dj
+            first, second = (lo[j] - tj) * inv, (hi[j] - tj) * inv
+            widen = abs(tol * inv)
+            if dj < 0.0:
+                first, second = second, first
+            s_lo, s_hi = max(s_lo, first), min(s_hi, second)
+            w_lo, w_hi = max(w_lo, first - widen), min(w_hi, second + widen)
+        if w_lo > w_hi:
+            continue
+        if s_lo > s_hi:
+            s_lo, s_hi = w_lo, w_hi
+        s_opt = min(max(0.0, s_lo), s_hi)
+        cost = d0 * d0 + d1 * d1 + s_opt * s_opt * norm2
+        if cost < best_cost:
+            best_cost = cost
+            best = [tj + s_opt * dj for tj, dj in zip(t_p, slope)]
+    return None if best is None else np.array(best)
 
 
 def min_sum_2d(t_p: np.ndarray, null_basis: np.ndarray, t_min: np.ndarray, t_max: np.ndarray,
