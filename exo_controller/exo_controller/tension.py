@@ -124,6 +124,11 @@ class TensionSolver:
         self._clarabel_settings.verbose = False
         self._clarabel_settings.presolve_enable = False   # keeps every row, so `update` applies
         self._socp = {}                                   # nullspace dimension -> workspace
+        m = n_cables
+        eye = np.eye(m + 1)
+        self._scale_a = np.vstack([np.zeros((n_joints, m + 1)), eye, -eye])
+        self._scale_b = np.concatenate([np.zeros(n_joints), self.t_max, [1.0], -self.t_min, [0.0]])
+        self._scale_lp = None                             # max_scale's LP workspace
 
     # -- set-up ----------------------------------------------------------------------------
     def _setup_osqp(self) -> None:
@@ -168,27 +173,39 @@ class TensionSolver:
 
     def max_scale(self, jacobian, tau_base, tau_extra) -> Optional[float]:
         """Largest s in [0, 1] with tau_base + s tau_extra admissible; None when even tau_base
-        is not. One LP over x = (T, s), by Clarabel: A T - s tau_extra = tau_base, bounds."""
+        is not. One LP over x = (T, s), by Clarabel: A T - s tau_extra = tau_base, bounds; its
+        workspace is built on the first call and only `update`d after."""
         jac, base = self._check(jacobian, tau_base)
         extra = self._check(jac, tau_extra)[1]
         n, m = self.n_joints, self.n_cables
-        eye = np.eye(m + 1)
-        a_mat = np.vstack([np.hstack([jac, -extra[:, None]]), eye, -eye])
-        b_vec = np.concatenate([base, self.t_max, [1.0], -self.t_min, [0.0]])
-        cost = np.zeros(m + 1)
-        cost[m] = -1.0
-        x = self._conic(cost, a_mat, b_vec,
-                        [clarabel.ZeroConeT(n), clarabel.NonnegativeConeT(2 * (m + 1))])
-        return None if x is None else float(np.clip(x[m], 0.0, 1.0))
-
-    def _conic(self, cost, a_mat, b_vec, cones) -> Optional[np.ndarray]:
-        """Clarabel's min cost.x s.t. b - A x in cones (no quadratic term); None unless solved."""
-        n = cost.shape[0]
-        solution = clarabel.DefaultSolver(sp.csc_matrix((n, n)), cost, sp.csc_matrix(a_mat),
-                                          b_vec, cones, self._clarabel_settings).solve()
+        self._scale_a[:n, :m] = jac
+        self._scale_a[:n, m] = -extra
+        self._scale_b[:n] = base
+        solver = self._scale_lp
+        if solver is None:
+            # built once with every entry of [A, -tau_extra] structural; later calls `update`
+            a_mat = self._scale_a
+            rows, cols = a_mat.shape
+            head = np.zeros((rows, cols), dtype=bool)
+            head[:n] = True
+            structural = head | (a_mat != 0.0)
+            col_ptr = np.concatenate([[0], np.cumsum(structural.sum(axis=0))])
+            row_idx = np.concatenate([np.flatnonzero(structural[:, c]) for c in range(cols)])
+            self._scale_nz = (row_idx, np.repeat(np.arange(cols), np.diff(col_ptr)))
+            pattern = sp.csc_matrix((a_mat[self._scale_nz], row_idx, col_ptr), shape=(rows, cols))
+            cost = np.zeros(cols)
+            cost[m] = -1.0
+            solver = clarabel.DefaultSolver(
+                sp.csc_matrix((cols, cols)), cost, pattern, self._scale_b,
+                [clarabel.ZeroConeT(n), clarabel.NonnegativeConeT(2 * (m + 1))],
+                self._clarabel_settings)
+            self._scale_lp = solver
+        else:
+            solver.update(A=self._scale_a[self._scale_nz], b=self._scale_b)
+        solution = solver.solve()
         if str(solution.status) not in ('Solved', 'AlmostSolved'):
             return None
-        return np.asarray(solution.x, dtype=float)
+        return float(np.clip(solution.x[m], 0.0, 1.0))
 
     # -- methods ---------------------------------------------------------------------------
     def _split_2d(self, jac, tau):
