@@ -129,6 +129,8 @@ class TensionSolver:
         self._scale_a = np.vstack([np.zeros((n_joints, m + 1)), eye, -eye])
         self._scale_b = np.concatenate([np.zeros(n_joints), self.t_max, [1.0], -self.t_min, [0.0]])
         self._scale_lp = None                             # max_scale's LP workspace
+        self._scale_dual = None                           # its last multipliers of A T - s e = b
+        self._deferring = False
 
     # -- set-up ----------------------------------------------------------------------------
     def _setup_osqp(self) -> None:
@@ -150,18 +152,26 @@ class TensionSolver:
         self._raw = raw if all(hasattr(raw, a) for a in needed) else None
 
     # -- public ----------------------------------------------------------------------------
-    def solve(self, jacobian, tau, reaction=None) -> AllocationResult:
-        """Tensions for `tau` [N m] through `jacobian` (n, m); see the module docstring."""
+    def solve(self, jacobian, tau, reaction=None, *,
+              defer_nearest: bool = False) -> Optional[AllocationResult]:
+        """Tensions for `tau` [N m] through `jacobian` (n, m); see the module docstring. With
+        `defer_nearest`, None where the answer would be `nearest(jacobian, tau)` (not computed)."""
         start = time.perf_counter()
         jac, tau = self._check(jacobian, tau)
-        if self.method is AllocationMethod.MIN_NORM:
-            tensions, feasible, status = self._min_norm(jac, tau)
-        elif self.method is AllocationMethod.MIN_SUM:
-            tensions, feasible, status = self._min_sum(jac, tau)
-        else:
-            if reaction is None:
-                raise ControllerInputError('method safety needs the reaction map of the state')
-            tensions, feasible, status = self._safety(jac, tau, reaction)
+        self._deferring = defer_nearest
+        try:
+            if self.method is AllocationMethod.MIN_NORM:
+                tensions, feasible, status = self._min_norm(jac, tau)
+            elif self.method is AllocationMethod.MIN_SUM:
+                tensions, feasible, status = self._min_sum(jac, tau)
+            else:
+                if reaction is None:
+                    raise ControllerInputError('method safety needs the reaction map of the state')
+                tensions, feasible, status = self._safety(jac, tau, reaction)
+        finally:
+            self._deferring = False
+        if tensions is None:
+            return None
         return self._result(jac, tau, tensions, feasible, status, start)
 
     def nearest(self, jacobian, tau) -> AllocationResult:
@@ -204,8 +214,24 @@ class TensionSolver:
             solver.update(A=self._scale_a[self._scale_nz], b=self._scale_b)
         solution = solver.solve()
         if str(solution.status) not in ('Solved', 'AlmostSolved'):
+            self._scale_dual = None
             return None
+        self._scale_dual = np.array(solution.z[:n])
         return float(np.clip(solution.x[m], 0.0, 1.0))
+
+    def surely_infeasible(self, jacobian, tau) -> bool:
+        """True only when no admissible T has max |A T - tau| <= residual_tol_nm, certified by
+        weak duality with the last `max_scale` multipliers w as the separating direction:
+        min over the box of ||A T - tau||_2 >= (min_T w.A T - w.tau) / ||w||_2."""
+        w = self._scale_dual
+        if w is None or not np.all(np.isfinite(w)) or not np.any(w):
+            return False
+        jac, tau = self._check(jacobian, tau)
+        c = jac.T @ w
+        gap = float(np.minimum(c * self.t_min, c * self.t_max).sum() - w @ tau)
+        low = np.maximum(c * self.t_min, c * self.t_max).sum() - w @ tau   # same for -w
+        distance = max(gap, -float(low)) / float(np.linalg.norm(w))
+        return distance > 2.0 * np.sqrt(self.n_joints) * self.residual_tol_nm
 
     # -- methods ---------------------------------------------------------------------------
     def _split_2d(self, jac, tau):
@@ -354,6 +380,8 @@ class TensionSolver:
         return np.asarray(solution.x, dtype=float)
 
     def _nearest(self, jac, tau):
+        if self._deferring:
+            return None, False, 'deferred'
         x = np.clip(bounded_least_squares(jac, tau, self.t_min, self.t_max),
                     self.t_min, self.t_max)
         feasible = float(np.max(np.abs(jac @ x - tau))) <= self.residual_tol_nm
@@ -430,30 +458,36 @@ class TensionAllocator:
         q = check_vector(q, self.robot.nq, 'q')
         tau = check_vector(tau, self.robot.nq, 'tau')
         jac = self.robot.cable_jacobian(q)
-        result = self._solve(jac, q, tau, qd, qdd)
-        if result.feasible:
+        # the nearest tensions (BVLS) only when they are the answer: not when the scaled demand
+        # is sent, which the duality bound of `surely_infeasible` tells before BVLS runs
+        result = self._solve(jac, q, tau, qd, qdd, defer_nearest=True)
+        if result is not None and result.feasible:
             return result
         gravity = self.robot.gravity_torque(q)
         s = self.solver.max_scale(jac, gravity, tau - gravity)
+        if result is None and (s is None or not self.solver.surely_infeasible(jac, tau)):
+            result = self.solver.nearest(jac, tau)
+            if result.feasible:
+                return result
         if s is None:
             return result
         scaled = self._solve(jac, q, gravity + _SCALE_MARGIN * s * (tau - gravity), qd, None)
         if not scaled.feasible:
-            return result
+            return result if result is not None else self.solver.nearest(jac, tau)
         return replace(scaled, feasible=False,
                        residual_nm=float(np.max(np.abs(jac @ scaled.tensions_n - tau))),
                        solve_time_s=time.perf_counter() - start, scale=_SCALE_MARGIN * s,
                        status=f'scaled to {_SCALE_MARGIN * s:.3f} of the demand above gravity; '
                               f'{scaled.status}')
 
-    def _solve(self, jac, q, tau, qd, qdd) -> AllocationResult:
+    def _solve(self, jac, q, tau, qd, qdd, defer_nearest: bool = False):
         reaction = None
         if self._reaction is not None:
             qd = np.zeros(self.robot.nq) if qd is None else check_vector(qd, self.robot.nq, 'qd')
             qdd = (self.robot.forward_dynamics(q, qd, tau) if qdd is None
                    else check_vector(qdd, self.robot.nq, 'qdd'))
             reaction = self._reaction.reaction_map(q, qd, qdd)
-        return self.solver.solve(jac, tau, reaction)
+        return self.solver.solve(jac, tau, reaction, defer_nearest=defer_nearest)
 
     def hold(self, q) -> AllocationResult:
         """Tensions that hold the arm still at q against gravity (qd = qdd = 0)."""

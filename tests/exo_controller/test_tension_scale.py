@@ -6,7 +6,7 @@ import pytest
 from scipy.optimize import linprog
 
 from exo_controller.errors import ControllerInputError
-from exo_controller.tension import TensionSolver
+from exo_controller.tension import TensionAllocator, TensionSolver
 
 
 @pytest.fixture(scope='module')
@@ -52,3 +52,57 @@ def test_max_scale_rejects_nan_naming_the_field():
         solver.max_scale(jac, [np.nan, 0.0, 0.0, 0.0], np.zeros(4))
     with pytest.raises(ControllerInputError, match='tau'):
         solver.max_scale(jac, np.zeros(4), [0.0, np.inf, 0.0, 0.0])
+
+
+@pytest.mark.parametrize('method', ['min_norm', 'min_sum'])
+def test_allocate_skipping_bvls_gives_the_same_results_as_computing_it_first(robot, method):
+    """allocate() runs BVLS only where its tensions are the answer; with the duality
+    certificate switched off (BVLS first, as before) every result is the same."""
+    rng = np.random.default_rng(31)
+    lazy, eager = TensionAllocator(robot, method), TensionAllocator(robot, method)
+    eager.solver.surely_infeasible = lambda jac, tau: False
+    certified = [0]
+    original = lazy.solver.surely_infeasible
+
+    def counting(jac, tau):
+        out = original(jac, tau)
+        certified[0] += out
+        return out
+
+    lazy.solver.surely_infeasible = counting
+    kinds = set()
+    for _ in range(600):
+        q = rng.uniform(robot.lower, robot.upper)
+        tau = robot.gravity_torque(q) + rng.normal(scale=2.0, size=robot.nq)
+        a, b = lazy.allocate(q, tau), eager.allocate(q, tau)
+        np.testing.assert_array_equal(a.tensions_n, b.tensions_n)
+        assert (a.feasible, a.status, a.scale, a.residual_nm) == (
+            b.feasible, b.status, b.scale, b.residual_nm)
+        kinds.add(a.status.split(';')[0][:9])
+    assert certified[0] >= 50 and len(kinds) >= 3, (certified, kinds)
+
+
+def test_duality_certificate_never_claims_a_feasible_or_nearly_feasible_torque(robot):
+    """Torques on the boundary of the admissible set and a hair outside it: BVLS reaches them
+    within the residual tolerance, and the certificate must not say otherwise."""
+    from exo_controller.tension import bounded_least_squares
+    rng = np.random.default_rng(32)
+    lo, hi = robot.tension_min, robot.tension_max
+    solver = TensionSolver(robot.nq, len(robot.cable_names), lo, hi)
+    claimed = 0
+    for _ in range(300):
+        q = rng.uniform(robot.lower, robot.upper)
+        jac, g = robot.cable_jacobian(q), robot.gravity_torque(q)
+        extra = rng.normal(scale=3.0, size=robot.nq)
+        s = solver.max_scale(jac, g, extra)
+        if s is None or s >= 1.0:
+            continue
+        for beyond in (0.0, 1e-9, 1e-7, 1e-3):
+            tau = g + (s + beyond) * extra
+            t = bounded_least_squares(jac, tau, lo, hi)
+            reachable = np.max(np.abs(jac @ np.clip(t, lo, hi) - tau)) <= solver.residual_tol_nm
+            solver.max_scale(jac, g, extra)
+            if solver.surely_infeasible(jac, tau):
+                claimed += 1
+                assert not reachable
+    assert claimed >= 20
