@@ -10,7 +10,8 @@
 2. Replay. A synthetic 20 s bag (rehab4 joint_states at 500 Hz plus one joint_trajectory) is
    replayed through the suite's joint controller (`exo_controller.JointControlLoop`,
    pd_gravity and computed_torque at 200 Hz; and cable4 pd_gravity with the min_norm
-   tension allocator on a cable4 bag) and, as the baseline, through a null controller
+   tension allocator on a cable4 bag, and on a 5 s cable4 bag of the same motion whose
+   demands mostly saturate the cables) and, as the baseline, through a null controller
    (zero effort: the bag reading, decoding and writing alone). Prints bag seconds per wall
    second (x real time) and the share of the time the controller takes.
 
@@ -268,16 +269,22 @@ def bench_replay(tmp: Path, seconds: float = 20.0) -> None:
           f'({base.steps} steps, {sum(base.inputs.values())} inputs)')
     cable_bag = tmp / 'replay_in_cable4'
     _replay_input(cable_bag, seconds, 'cable4')
-    cases = [('rehab4', law, None, bag) for law in ('pd_gravity', 'computed_torque')]
-    cases.append(('cable4', 'pd_gravity', {'method': 'min_norm'}, cable_bag))
-    for robot, law, allocator, in_bag in cases:
+    # the same motion in a quarter of the time: about 65 % of its ticks demand more than the
+    # cables can make, so the allocator's saturation path (max_scale, scaled re-solve) runs
+    fast_bag = tmp / 'replay_in_cable4_fast'
+    _replay_input(fast_bag, seconds / 4, 'cable4')
+    cases = [('rehab4', law, None, bag, '') for law in ('pd_gravity', 'computed_torque')]
+    cases.append(('cable4', 'pd_gravity', {'method': 'min_norm'}, cable_bag, ''))
+    cases.append(('cable4', 'pd_gravity', {'method': 'min_norm'}, fast_bag, ', fast motion'))
+    for robot, law, allocator, in_bag, note in cases:
         config = {'robot': robot, 'controller': {'law': law, 'rate_hz': 200.0}}
         if allocator:
             config['allocator'] = allocator
         ctrl, rate = controller_from_config(config)
-        res = replay_bag(in_bag, tmp / f'replay_{robot}_{law}', ctrl, rate_hz=rate)
+        res = replay_bag(in_bag, tmp / f'replay_{in_bag.name}_{law}', ctrl, rate_hz=rate)
         share = max(0.0, 1.0 - base.wall_s / res.wall_s)
-        what = f'{robot} {law}' + (f' + {allocator["method"]} allocator' if allocator else '')
+        what = (f'{robot} {law}' + (f' + {allocator["method"]} allocator' if allocator else '')
+                + note)
         verdict = 'PASS' if res.realtime_factor >= REPLAY_TARGET_X else 'FAIL'
         print(f'replay [{what} @ {rate:.0f} Hz]: {res.bag_duration_s:.1f} s of bag in '
               f'{res.wall_s:.3f} s = {res.realtime_factor:.1f}x real time '
