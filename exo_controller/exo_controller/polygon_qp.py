@@ -8,11 +8,14 @@ bounded convex polygon out of the a-plane (2m half-planes). Then
   vertex; the nearest admissible candidate among those is the optimum;
 - min 1^T T is a 2-D LP: its optimum is at a vertex (the polygon is bounded).
 
-Both are solved by enumerating every candidate at once with numpy (the 4 C(m, 2) pairwise
-line intersections and the 2m edge projections, each checked against all bounds): for m = 6
-about 70 candidates, a few dozen microseconds, exact to rounding. A general QP/LP solver
-(OSQP, HiGHS) spends more time in its set-up and iterations than this enumeration takes, which
-is why it is written here; it stays the cross-check in the tests.
+The LP is solved by enumerating every vertex candidate at once with numpy (the 4 C(m, 2)
+pairwise line intersections, each checked against all bounds). The QP, when a_u is outside,
+walks only the lines of the bounds a_u violates (one of them is active at the optimum) and
+clamps a_u's projection to each line's admissible segment, in plain floats: a few microseconds
+for m = 6; `min_norm_2d_enumerated` (all edge projections and vertices, numpy) is its
+cross-check. A general QP/LP solver (OSQP, HiGHS) spends more time in its set-up and
+iterations than either, which is why they are written here; it stays the cross-check in the
+tests.
 """
 from __future__ import annotations
 
