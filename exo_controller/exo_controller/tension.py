@@ -43,20 +43,22 @@ from __future__ import annotations
 import enum
 import time
 from dataclasses import dataclass, replace
+from operator import mul
 from typing import Optional
 
 import clarabel
 import numpy as np
 import osqp
 import scipy.sparse as sp
-from scipy.optimize import linprog, lsq_linear
+from scipy.optimize import linprog
 
 from .errors import ControllerInputError
 from .feasibility import check_bounds, nullspace_split
 from .polygon_qp import feasible_tol, min_norm_2d, min_sum_2d
 from .safety import check_vector
 
-__all__ = ['AllocationMethod', 'AllocationResult', 'TensionSolver', 'TensionAllocator']
+__all__ = ['AllocationMethod', 'AllocationResult', 'TensionSolver', 'TensionAllocator',
+           'bounded_least_squares']
 
 _OSQP_SETTINGS = dict(verbose=False, polishing=True, eps_abs=1e-4, eps_rel=1e-4,
                       max_iter=4000, warm_starting=True, polish_refine_iter=5)
@@ -122,6 +124,13 @@ class TensionSolver:
         self._clarabel_settings.verbose = False
         self._clarabel_settings.presolve_enable = False   # keeps every row, so `update` applies
         self._socp = {}                                   # nullspace dimension -> workspace
+        m = n_cables
+        eye = np.eye(m + 1)
+        self._scale_a = np.vstack([np.zeros((n_joints, m + 1)), eye, -eye])
+        self._scale_b = np.concatenate([np.zeros(n_joints), self.t_max, [1.0], -self.t_min, [0.0]])
+        self._scale_lp = None                             # max_scale's LP workspace
+        self._scale_dual = None                           # its last multipliers of A T - s e = b
+        self._deferring = False
 
     # -- set-up ----------------------------------------------------------------------------
     def _setup_osqp(self) -> None:
@@ -143,18 +152,26 @@ class TensionSolver:
         self._raw = raw if all(hasattr(raw, a) for a in needed) else None
 
     # -- public ----------------------------------------------------------------------------
-    def solve(self, jacobian, tau, reaction=None) -> AllocationResult:
-        """Tensions for `tau` [N m] through `jacobian` (n, m); see the module docstring."""
+    def solve(self, jacobian, tau, reaction=None, *,
+              defer_nearest: bool = False) -> Optional[AllocationResult]:
+        """Tensions for `tau` [N m] through `jacobian` (n, m); see the module docstring. With
+        `defer_nearest`, None where the answer would be `nearest(jacobian, tau)` (not computed)."""
         start = time.perf_counter()
         jac, tau = self._check(jacobian, tau)
-        if self.method is AllocationMethod.MIN_NORM:
-            tensions, feasible, status = self._min_norm(jac, tau)
-        elif self.method is AllocationMethod.MIN_SUM:
-            tensions, feasible, status = self._min_sum(jac, tau)
-        else:
-            if reaction is None:
-                raise ControllerInputError('method safety needs the reaction map of the state')
-            tensions, feasible, status = self._safety(jac, tau, reaction)
+        self._deferring = defer_nearest
+        try:
+            if self.method is AllocationMethod.MIN_NORM:
+                tensions, feasible, status = self._min_norm(jac, tau)
+            elif self.method is AllocationMethod.MIN_SUM:
+                tensions, feasible, status = self._min_sum(jac, tau)
+            else:
+                if reaction is None:
+                    raise ControllerInputError('method safety needs the reaction map of the state')
+                tensions, feasible, status = self._safety(jac, tau, reaction)
+        finally:
+            self._deferring = False
+        if tensions is None:
+            return None
         return self._result(jac, tau, tensions, feasible, status, start)
 
     def nearest(self, jacobian, tau) -> AllocationResult:
@@ -166,27 +183,55 @@ class TensionSolver:
 
     def max_scale(self, jacobian, tau_base, tau_extra) -> Optional[float]:
         """Largest s in [0, 1] with tau_base + s tau_extra admissible; None when even tau_base
-        is not. One LP over x = (T, s), by Clarabel: A T - s tau_extra = tau_base, bounds."""
+        is not. One LP over x = (T, s), by Clarabel: A T - s tau_extra = tau_base, bounds; its
+        workspace is built on the first call and only `update`d after."""
         jac, base = self._check(jacobian, tau_base)
         extra = self._check(jac, tau_extra)[1]
         n, m = self.n_joints, self.n_cables
-        eye = np.eye(m + 1)
-        a_mat = np.vstack([np.hstack([jac, -extra[:, None]]), eye, -eye])
-        b_vec = np.concatenate([base, self.t_max, [1.0], -self.t_min, [0.0]])
-        cost = np.zeros(m + 1)
-        cost[m] = -1.0
-        x = self._conic(cost, a_mat, b_vec,
-                        [clarabel.ZeroConeT(n), clarabel.NonnegativeConeT(2 * (m + 1))])
-        return None if x is None else float(np.clip(x[m], 0.0, 1.0))
-
-    def _conic(self, cost, a_mat, b_vec, cones) -> Optional[np.ndarray]:
-        """Clarabel's min cost.x s.t. b - A x in cones (no quadratic term); None unless solved."""
-        n = cost.shape[0]
-        solution = clarabel.DefaultSolver(sp.csc_matrix((n, n)), cost, sp.csc_matrix(a_mat),
-                                          b_vec, cones, self._clarabel_settings).solve()
+        self._scale_a[:n, :m] = jac
+        self._scale_a[:n, m] = -extra
+        self._scale_b[:n] = base
+        solver = self._scale_lp
+        if solver is None:
+            # built once with every entry of [A, -tau_extra] structural; later calls `update`
+            a_mat = self._scale_a
+            rows, cols = a_mat.shape
+            head = np.zeros((rows, cols), dtype=bool)
+            head[:n] = True
+            structural = head | (a_mat != 0.0)
+            col_ptr = np.concatenate([[0], np.cumsum(structural.sum(axis=0))])
+            row_idx = np.concatenate([np.flatnonzero(structural[:, c]) for c in range(cols)])
+            self._scale_nz = (row_idx, np.repeat(np.arange(cols), np.diff(col_ptr)))
+            pattern = sp.csc_matrix((a_mat[self._scale_nz], row_idx, col_ptr), shape=(rows, cols))
+            cost = np.zeros(cols)
+            cost[m] = -1.0
+            solver = clarabel.DefaultSolver(
+                sp.csc_matrix((cols, cols)), cost, pattern, self._scale_b,
+                [clarabel.ZeroConeT(n), clarabel.NonnegativeConeT(2 * (m + 1))],
+                self._clarabel_settings)
+            self._scale_lp = solver
+        else:
+            solver.update(A=self._scale_a[self._scale_nz], b=self._scale_b)
+        solution = solver.solve()
         if str(solution.status) not in ('Solved', 'AlmostSolved'):
+            self._scale_dual = None
             return None
-        return np.asarray(solution.x, dtype=float)
+        self._scale_dual = np.array(solution.z[:n])
+        return float(np.clip(solution.x[m], 0.0, 1.0))
+
+    def surely_infeasible(self, jacobian, tau) -> bool:
+        """True only when no admissible T has max |A T - tau| <= residual_tol_nm, certified by
+        weak duality with the last `max_scale` multipliers w as the separating direction:
+        min over the box of ||A T - tau||_2 >= (min_T w.A T - w.tau) / ||w||_2."""
+        w = self._scale_dual
+        if w is None or not np.all(np.isfinite(w)) or not np.any(w):
+            return False
+        jac, tau = self._check(jacobian, tau)
+        c = jac.T @ w
+        gap = float(np.minimum(c * self.t_min, c * self.t_max).sum() - w @ tau)
+        low = np.maximum(c * self.t_min, c * self.t_max).sum() - w @ tau   # same for -w
+        distance = max(gap, -float(low)) / float(np.linalg.norm(w))
+        return distance > 2.0 * np.sqrt(self.n_joints) * self.residual_tol_nm
 
     # -- methods ---------------------------------------------------------------------------
     def _split_2d(self, jac, tau):
@@ -335,8 +380,10 @@ class TensionSolver:
         return np.asarray(solution.x, dtype=float)
 
     def _nearest(self, jac, tau):
-        res = lsq_linear(jac, tau, bounds=(self.t_min, self.t_max), method='bvls')
-        x = np.clip(res.x, self.t_min, self.t_max)
+        if self._deferring:
+            return None, False, 'deferred'
+        x = np.clip(bounded_least_squares(jac, tau, self.t_min, self.t_max),
+                    self.t_min, self.t_max)
         feasible = float(np.max(np.abs(jac @ x - tau))) <= self.residual_tol_nm
         return x, feasible, 'feasible: bvls' if feasible else 'infeasible: bvls'
 
@@ -411,33 +458,179 @@ class TensionAllocator:
         q = check_vector(q, self.robot.nq, 'q')
         tau = check_vector(tau, self.robot.nq, 'tau')
         jac = self.robot.cable_jacobian(q)
-        result = self._solve(jac, q, tau, qd, qdd)
-        if result.feasible:
+        # the nearest tensions (BVLS) only when they are the answer: not when the scaled demand
+        # is sent, which the duality bound of `surely_infeasible` tells before BVLS runs
+        result = self._solve(jac, q, tau, qd, qdd, defer_nearest=True)
+        if result is not None and result.feasible:
             return result
         gravity = self.robot.gravity_torque(q)
         s = self.solver.max_scale(jac, gravity, tau - gravity)
+        if result is None and (s is None or not self.solver.surely_infeasible(jac, tau)):
+            result = self.solver.nearest(jac, tau)
+            if result.feasible:
+                return result
         if s is None:
             return result
         scaled = self._solve(jac, q, gravity + _SCALE_MARGIN * s * (tau - gravity), qd, None)
         if not scaled.feasible:
-            return result
+            return result if result is not None else self.solver.nearest(jac, tau)
         return replace(scaled, feasible=False,
                        residual_nm=float(np.max(np.abs(jac @ scaled.tensions_n - tau))),
                        solve_time_s=time.perf_counter() - start, scale=_SCALE_MARGIN * s,
                        status=f'scaled to {_SCALE_MARGIN * s:.3f} of the demand above gravity; '
                               f'{scaled.status}')
 
-    def _solve(self, jac, q, tau, qd, qdd) -> AllocationResult:
+    def _solve(self, jac, q, tau, qd, qdd, defer_nearest: bool = False):
         reaction = None
         if self._reaction is not None:
             qd = np.zeros(self.robot.nq) if qd is None else check_vector(qd, self.robot.nq, 'qd')
             qdd = (self.robot.forward_dynamics(q, qd, tau) if qdd is None
                    else check_vector(qdd, self.robot.nq, 'qdd'))
             reaction = self._reaction.reaction_map(q, qd, qdd)
-        return self.solver.solve(jac, tau, reaction)
+        return self.solver.solve(jac, tau, reaction, defer_nearest=defer_nearest)
 
     def hold(self, q) -> AllocationResult:
         """Tensions that hold the arm still at q against gravity (qd = qdd = 0)."""
         q = check_vector(q, self.robot.nq, 'q')
         zero = np.zeros(self.robot.nq)
         return self.allocate(q, self.robot.gravity_torque(q), zero, zero)
+
+
+_GRAM_RTOL = 1e-6     # Cholesky pivot / diagonal below this: leave the sub-solve to numpy's lstsq
+
+
+def _chol_solve(gram: list, rhs: list) -> Optional[list]:
+    """z with gram z = rhs (k x k nested lists, symmetric positive definite) by Cholesky; None
+    when a pivot is below _GRAM_RTOL of its diagonal entry (singular or ill conditioned)."""
+    k = len(rhs)
+    low = [[0.0] * k for _ in range(k)]
+    for i in range(k):
+        gi, li = gram[i], low[i]
+        for j in range(i + 1):
+            lj = low[j]
+            s = gi[j]
+            for p in range(j):
+                s -= li[p] * lj[p]
+            if i == j:
+                if s <= _GRAM_RTOL * gi[i]:
+                    return None
+                li[i] = s ** 0.5
+            else:
+                li[j] = s / lj[j]
+    y = [0.0] * k
+    for i in range(k):
+        s = rhs[i]
+        li = low[i]
+        for p in range(i):
+            s -= li[p] * y[p]
+        y[i] = s / li[i]
+    for i in range(k - 1, -1, -1):
+        s = y[i]
+        for p in range(i + 1, k):
+            s -= low[p][i] * y[p]
+        y[i] = s / low[i][i]
+    return y
+
+
+def bounded_least_squares(jacobian: np.ndarray, tau: np.ndarray, t_min: np.ndarray,
+                          t_max: np.ndarray, tol: float = 1e-10) -> np.ndarray:
+    """argmin ||A T - tau||_2 over t_min <= T <= t_max: the same steps as scipy's
+    `lsq_linear(A, tau, (t_min, t_max), method='bvls')` (Stark-Parker BVLS, its initialisation,
+    stopping rules and iteration limit), so the same T, also where the minimiser is not unique.
+
+    Written for the few-cable case: every sub-problem is a k x k Cholesky solve in plain floats
+    (the Gram matrix of the free columns, or A_F A_F^T for the minimum-norm solution when more
+    columns than rows are free) instead of an SVD per step; an ill-conditioned sub-problem goes
+    to numpy's lstsq as in scipy.
+    """
+    rows, n = jacobian.shape
+    a = jacobian.tolist()
+    at = jacobian.T.tolist()
+    bl = tau.tolist()
+    lo = t_min.tolist()
+    hi = t_max.tolist()
+    gram = (jacobian.T @ jacobian).tolist()
+    atb = (jacobian.T @ tau).tolist()
+
+    def lsq(free, xb, rcond=None):
+        """lstsq(A[:, free], tau - A xb), xb zero on the free columns."""
+        if len(free) <= rows:
+            rhs = [atb[i] - sum(map(mul, gram[i], xb)) for i in free]
+            z = _chol_solve([[gram[i][j] for j in free] for i in free], rhs)
+            if z is not None:
+                return z
+        else:
+            target = [b - sum(map(mul, row, xb)) for row, b in zip(a, bl)]
+            a_free = [[row[j] for j in free] for row in a]
+            w = _chol_solve([[sum(map(mul, ar, ac)) for ac in a_free] for ar in a_free], target)
+            if w is not None:
+                return [sum(map(mul, at[j], w)) for j in free]
+        target = tau - jacobian @ np.array(xb)
+        return np.linalg.lstsq(jacobian[:, free], target, rcond=rcond)[0].tolist()
+
+    def cost_grad(x):
+        r = [sum(map(mul, row, x)) - b for row, b in zip(a, bl)]
+        return 0.5 * sum(map(mul, r, r)), [sum(map(mul, col, r)) for col in at]
+
+    x = lsq(list(range(n)), [0.0] * n, rcond=-1)
+    if all(lo[j] <= x[j] <= hi[j] for j in range(n)):
+        return np.array(x)
+    on_bound = [0] * n
+    for j in range(n):
+        if x[j] <= lo[j]:
+            x[j], on_bound[j] = lo[j], -1
+        elif x[j] >= hi[j]:
+            x[j], on_bound[j] = hi[j], 1
+    free = [j for j in range(n) if on_bound[j] == 0]
+    cost, grad = cost_grad(x)
+    iteration = 0
+    while free:          # initialisation: the free variables' LS solution made feasible
+        iteration += 1
+        z = lsq(free, [0.0 if on_bound[j] == 0 else x[j] for j in range(n)])
+        keep = []
+        for zi, j in zip(z, free):
+            if zi < lo[j]:
+                x[j], on_bound[j] = lo[j], -1
+            elif zi > hi[j]:
+                x[j], on_bound[j] = hi[j], 1
+            else:
+                x[j] = zi
+                keep.append(j)
+        cost, grad = cost_grad(x)
+        if len(keep) == len(free):
+            break
+        free = keep
+
+    def optimality(g):
+        return max(abs(g[j]) if on_bound[j] == 0 else g[j] * on_bound[j] for j in range(n))
+
+    opt = optimality(grad)
+    for _ in range(iteration, n + iteration):
+        if opt < tol:
+            break
+        signed = [g * b for g, b in zip(grad, on_bound)]
+        on_bound[max(range(n), key=signed.__getitem__)] = 0     # first maximum, as np.argmax
+        while True:
+            free = [j for j in range(n) if on_bound[j] == 0]
+            z = lsq(free, [0.0 if on_bound[j] == 0 else x[j] for j in range(n)])
+            low_v = [i for i, j in enumerate(free) if z[i] < lo[j]]
+            high_v = [i for i, j in enumerate(free) if z[i] > hi[j]]
+            if not low_v and not high_v:
+                for zi, j in zip(z, free):
+                    x[j] = zi
+                break
+            x_free = [x[j] for j in free]
+            alphas = ([(lo[free[i]] - x_free[i]) / (z[i] - x_free[i]) for i in low_v]
+                      + [(hi[free[i]] - x_free[i]) / (z[i] - x_free[i]) for i in high_v])
+            best = min(range(len(alphas)), key=alphas.__getitem__)
+            alpha = alphas[best]
+            for i, j in enumerate(free):
+                x[j] = x_free[i] * (1 - alpha) + alpha * z[i]
+            on_bound[free[(low_v + high_v)[best]]] = -1 if best < len(low_v) else 1
+        cost_new, grad = cost_grad(x)
+        stop = cost - cost_new < tol * cost
+        cost = cost_new
+        opt = optimality(grad)
+        if stop:
+            break
+    return np.array(x)
