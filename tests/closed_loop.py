@@ -100,7 +100,7 @@ class Scenario:
     allocator: Optional[str] = None   # cable4: the allocation method
     settle_s: float = 0.3             # hold before the motion starts
     command_deadline_s: float = 0.05  # the bridge holds the arm when the newest torque is older
-    hold_coast_s: float = 0.05        # ... after coasting this long (hardware_bridge hold_coast_s)
+    hold_coast_s: float = 0.10        # ... after coasting this long (hardware_bridge hold_coast_s)
     kick_rad_s: float = 0.0           # a push: every joint's velocity changed by this at the start
 
 

@@ -17,7 +17,8 @@ Arguments: `robot` (industrial6 | rehab4 | cable4), `mode` (sim | can: the bridg
 `law` (joint_controller: vsdh | pd_gravity | computed_torque | position), `method` (planner:
 zd | sndf | poly_nullspace), `cable_method` (cable_allocator: min_norm | min_sum | safety),
 `can.interface`, `can.channel`, `emulate` (mode can: in-process emulated drives on the virtual
-bus), `record` and `bag`. `law`, `method` and `cable_method` left empty keep each node's
+bus), `autostart` (false: the two lifecycle nodes, hardware_bridge and joint_controller, wait
+unconfigured for `ros2 lifecycle set`), `record` and `bag`. `law`, `method` and `cable_method` left empty keep each node's
 per-robot defaults (the YAML files in each package's share/<package>/config).
 
 Every node is required: if one fails to start or exits (the bridge above all), the whole
@@ -48,9 +49,10 @@ def _nodes(context) -> list:
     """The nodes, with the optional parameters passed only when given."""
     arg = {name: LaunchConfiguration(name).perform(context)
            for name in ('robot', 'mode', 'law', 'method', 'cable_method', 'can.interface',
-                        'can.channel', 'emulate')}
+                        'can.channel', 'emulate', 'autostart')}
     robot = {'robot': arg['robot']}
-    bridge = dict(robot, mode=arg['mode'])
+    managed = {'autostart': arg['autostart'] == 'true'}
+    bridge = dict(robot, mode=arg['mode'], **managed)
     if arg['mode'] == 'can':
         bridge.update({'can.interface': arg['can.interface'], 'emulate': arg['emulate'] == 'true'})
         if arg['can.channel']:
@@ -72,7 +74,7 @@ def _nodes(context) -> list:
                       parameters=[bridge], output='screen'),
         required_node(package='exo_controller', executable='joint_controller',
                       name='joint_controller',
-                      parameters=[given('law', 'law')], output='screen'),
+                      parameters=[dict(given('law', 'law'), **managed)], output='screen'),
         required_node(package='exo_planner', executable='planner', name='planner',
                       parameters=[given('method', 'method')], remappings=planner_goal,
                       output='screen'),
@@ -108,6 +110,11 @@ def generate_launch_description() -> LaunchDescription:
                                           'default'),
         DeclareLaunchArgument('emulate', default_value='false', choices=['true', 'false'],
                               description='mode can: emulated EPOS4 drives (virtual bus only)'),
+        DeclareLaunchArgument('autostart', default_value='true', choices=['true', 'false'],
+                              description='hardware_bridge configures itself (drives booted, '
+                                          'DISABLED) and joint_controller configures and '
+                                          'activates; false: both wait unconfigured for '
+                                          '`ros2 lifecycle set`'),
         DeclareLaunchArgument('record', default_value='false', choices=['true', 'false'],
                               description='record a bag with bag_record'),
         DeclareLaunchArgument(

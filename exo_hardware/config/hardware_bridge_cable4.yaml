@@ -11,7 +11,7 @@ hardware_bridge:
     command_timeout: 0.25         # [s] no valid command -> hold (quick stop in torque mode)
     diagnostics_period: 1.0       # [s]
     command_deadline: 0.0         # [s] effort/tension command lifetime from its stamp; 0 = max(5 periods, 0.05 s)
-    hold_coast_s: 0.05            # [s] after a deadline the arm coasts this long (no acceleration), then is held
+    hold_coast_s: 0.1             # [s] after a deadline the arm coasts this long (no acceleration), then is held
     position_lead_s: 0.1          # [s] CSP drives: the last position command advanced along its velocity, at most this far; 0 = off
     realtime_priority: 50         # SCHED_FIFO of every thread + mlockall; 0 = off (docs/bridge_safety.md)
     supervisor:                   # the bridge's own limits (docs/bridge_safety.md)

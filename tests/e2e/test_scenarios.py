@@ -46,7 +46,7 @@ def _judged(name, run, figures):
 
 
 # every closed loop of the demo under both stresses: two busy processes, and the controller
-# stopped 100 ms every 0.5 s (the bridge's command deadline then lets the arm coast 50 ms and
+# stopped 100 ms every 0.5 s (the bridge's command deadline then lets the arm coast 100 ms and
 # holds it until the controller is back)
 STRESSED = [(name, stress) for name in ('paper001_vsdh_constraint', 'paper000_xz_pe',
                                         'paper002_min_norm')

@@ -51,8 +51,8 @@ KNOWN_OUT_OF_BAND = {
     **{('paper001_sndf', f'bridge_stalls@{phase:g}s'): _FROZEN_BRIDGE
        for phase in (0.0, 0.1, 0.2, 0.25, 0.3)},
     ('hold_industrial6', 'controller_stalls@0.3s'): 'a stall just after the push: the bridge '
-                                                    'coasts 50 ms at the pushed velocity, '
-                                                    '0.114 rad drift (band 0.1)',
+                                                    'coasts 100 ms at the pushed velocity, '
+                                                    '0.119 rad drift (band 0.1)',
     **{('hold_industrial6', f'bridge_stalls@{phase:g}s'): 'frozen bridge right after the push: '
                                                          '0.11-0.14 rad drift (band 0.1)'
        for phase in (0.25, 0.3, 0.4)},

@@ -166,7 +166,7 @@ PARAMETERS = {
     'command_deadline': (0.0, 'lifetime [s] of an effort or tension command from its header '
                               'stamp (else its arrival); then the bridge holds the arm itself. '
                               '0 = max(5 bridge periods, 0.05 s)'),
-    'hold_coast_s': (0.05, 'after a command deadline in torque mode the arm first coasts this '
+    'hold_coast_s': (0.1, 'after a command deadline in torque mode the arm first coasts this '
                           'long [s] (gravity and Coriolis compensated: it keeps the velocity it '
                           'has, no acceleration), then holds where it is; a controller stall '
                           'shorter than deadline + coast does not stop a tracked motion. 0 = '
