@@ -202,11 +202,14 @@ class JointControlLoopAdapter:
         self.allocator = allocator
         self.joint_names = tuple(loop.names)
         self._q = None
+        self._qd = None
         robot = getattr(loop, 'robot', None)
         self._cable_names = tuple(getattr(robot, 'cable_names', ()) or ()) if allocator else None
 
     def on_joint_state(self, state: JointStateArrays, t_s: float) -> None:
         self._q = state.position
+        # as the cable_allocator node: the safety method's reaction map needs the velocity
+        self._qd = state.velocity if state.velocity is not None else np.zeros(len(state.position))
         self.loop.set_state(StateInput(state.position, state.velocity, t_s, names=state.names))
 
     def on_trajectory(self, trajectory: TrajectoryArrays, start_s: float, t_s: float) -> None:
@@ -226,7 +229,7 @@ class JointControlLoopAdapter:
         levels = tuple(int(s.level) for s in statuses)
         tension = None
         if self.allocator is not None and cmd.effort is not None and self._q is not None:
-            tension = np.asarray(self.allocator.allocate(self._q, cmd.effort).tensions_n, float)
+            tension = np.asarray(self.allocator.allocate(self._q, cmd.effort, qd=self._qd).tensions_n, float)
         return ControllerOutput(tuple(cmd.names), cmd.position, cmd.velocity, cmd.effort,
                                 self._cable_names if tension is not None else None, tension,
                                 levels)

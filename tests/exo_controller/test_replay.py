@@ -237,3 +237,26 @@ def test_bag_replay_command_through_the_suite_controller_is_deterministic(tmp_pa
     topics = {t for t, _, _ in outs[0]}
     assert topics == {'/joint_command', '/cable_command'}
     assert outs[0] == outs[1] and len(outs[0]) > 300
+
+
+def test_the_replayed_allocator_gets_the_measured_velocity_as_the_node_does():
+    """cable_allocator passes qd to allocate (the safety method's reaction map depends on it);
+    the replay adapter must too, or replay and node disagree."""
+    from exo_controller.tension import TensionAllocator
+    from exo_msgs_py.conversions import JointStateArrays
+    ctrl, _ = controller_from_config({'robot': 'cable4', 'controller': {'law': 'pd_gravity'},
+                                      'allocator': {'method': 'safety'}})
+    robot = ctrl.loop.robot
+    q = np.array(robot.inverse_kinematics([-0.4731, -0.1698, 0.2536]))
+    qd = np.array([0.4, -0.3, 0.5, 0.6])
+    seen = []
+    real = ctrl.allocator.allocate
+    ctrl.allocator.allocate = lambda q_, tau, qd=None, qdd=None: (seen.append(qd),
+                                                                   real(q_, tau, qd, qdd))[1]
+    ctrl.on_joint_state(JointStateArrays(tuple(robot.joint_names), q, qd, None, 0), 0.0)
+    out = ctrl.step(0.0)
+    assert out is not None and out.cable_tension_n is not None
+    np.testing.assert_array_equal(seen[-1], qd)
+    fresh = TensionAllocator(robot, method='safety')
+    direct = fresh.allocate(q, np.asarray(out.effort), qd=qd).tensions_n
+    np.testing.assert_allclose(out.cable_tension_n, direct, atol=1e-9)
