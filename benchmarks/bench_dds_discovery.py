@@ -74,6 +74,7 @@ def background(index: int) -> None:
 
 def publisher(trial: int) -> None:
     import rclpy
+    from rclpy.duration import Duration
     from rclpy.node import Node
     from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
     from exo_msgs_py import qos
@@ -89,9 +90,12 @@ def publisher(trial: int) -> None:
         rclpy.spin_once(node, timeout_sec=0.02)
     print(f'SENT {trial} {time.monotonic():.6f} {pub.get_subscription_count()}', flush=True)
     pub.publish(plan)
-    end = time.monotonic() + 3.5    # stays up: a plan published before the match comes with it
-    while time.monotonic() < end:
-        rclpy.spin_once(node, timeout_sec=0.05)
+    # stays up until the subscriber acknowledged the plan (a plan published before the match
+    # comes with it), at most 3.5 s
+    end = time.monotonic() + 3.5
+    while time.monotonic() < end and not (pub.get_subscription_count() > 0 and
+                                          pub.wait_for_all_acked(Duration(seconds=0))):
+        rclpy.spin_once(node, timeout_sec=0.02)
 
 
 def run(profile: Path, trials: int, domain: int) -> list:

@@ -55,6 +55,7 @@ def subscriber() -> None:
 
 def publisher(sub_pid: int, trials: int) -> None:
     import rclpy
+    from rclpy.duration import Duration
     from rclpy.node import Node
     from sensor_msgs.msg import JointState
     from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
@@ -85,9 +86,11 @@ def publisher(sub_pid: int, trials: int) -> None:
             time.sleep(0.0005)
         os.kill(sub_pid, signal.SIGCONT)
         print(f'CONT {trial} {time.monotonic():.6f}', flush=True)
+        # the next trial once the subscriber acknowledged the plan, at most 4 s
         end = time.monotonic() + 4.0
-        while time.monotonic() < end:
-            rclpy.spin_once(node, timeout_sec=0.05)
+        while time.monotonic() < end and not plan_pub.wait_for_all_acked(Duration(seconds=0)):
+            rclpy.spin_once(node, timeout_sec=0.02)
+        time.sleep(0.2)
 
 
 def run(profile: Path, trials: int, domain: int) -> list:

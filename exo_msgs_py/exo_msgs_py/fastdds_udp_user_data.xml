@@ -4,13 +4,14 @@
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <participant profile_name="exo_udp_user_data" is_default_profile="true">
     <rtps>
-      <!-- A participant announces itself (SPDP) every 0.5 s instead of Fast DDS's 3 s. With
-           the 3 s period, a writer in a freshly started process (a planner, a recorder)
-           matched an already running subscriber 0.65-2.8 s later in 18 of 50 trials on this
-           suite's 2-core test machine, quiet or busy, and a trajectory published in that
-           window reached the joint_controller up to 2.1 s late, which it must reject as stale.
-           With 0.5 s: every match within 0.21 s in 50 trials, every plan within 52 ms
-           (benchmarks/bench_dds_discovery.py). -->
+      <!-- A participant announces itself (SPDP) every 0.5 s instead of Fast DDS's 3 s. A writer
+           in a freshly started process (a planner, a recorder) is matched with a running
+           subscriber within about one announcement period, and a trajectory published before
+           the match arrives with it: with the 3 s period, 21 of 78 plans published 0.3-0.8 s
+           after the writer's creation reached the subscriber more than 0.5 s late (up to
+           2.8 s), which the joint_controller must reject as stale; with 0.5 s, none (the
+           slowest 0.33 s). 2-core test machine, quiet and busy;
+           benchmarks/bench_dds_discovery.py. -->
       <builtin>
         <discovery_config>
           <leaseAnnouncement>
