@@ -19,6 +19,7 @@ mapped onto it at receipt.
 from __future__ import annotations
 
 import array
+import math
 import time
 from typing import Optional
 
@@ -306,10 +307,25 @@ class JointController(LifecycleNode):
         stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         # the measurement instant on the loop's monotonic time base (same host clock)
         stamp_s = (None if stamp_ns == 0 else
-                   min(now, stamp_ns * 1e-9 + now - self.get_clock().now().nanoseconds * 1e-9))
+                   min(now, stamp_ns * 1e-9 + self._monotonic_minus_ros_s()))
         self.loop.set_state(StateInput(arr.position, arr.velocity, now, stamp_s=stamp_s))
         self._q_seed = arr.position
         self._cycle()     # on arrival: every command is made from the newest state
+
+    def _monotonic_minus_ros_s(self) -> float:
+        """time.monotonic() - ROS time [s], from the closest of three pairs of adjacent reads.
+
+        Reading the two clocks apart (a monotonic time at arrival, the ROS time after decoding a
+        301-point plan) put a preemption between them into the offset: a 70 ms stall there
+        shifted a whole ZD circle by 70 ms, 6.4 mm off its plan."""
+        best_gap, offset = math.inf, 0.0
+        for _ in range(3):
+            before = time.monotonic()
+            ros_s = self.get_clock().now().nanoseconds * 1e-9
+            after = time.monotonic()
+            if after - before < best_gap:
+                best_gap, offset = after - before, 0.5 * (before + after) - ros_s
+        return offset
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         """The bridge's measured command-to-application delay feeds the prediction."""
@@ -328,8 +344,8 @@ class JointController(LifecycleNode):
         now, wall_ns = time.monotonic(), time.time_ns()
         try:
             arr = trajectory_to_arrays(msg, self.names)
-            ref = TrajectoryInput.from_arrays(
-                arr, now, clock_offset_s=now - self.get_clock().now().nanoseconds * 1e-9)
+            ref = TrajectoryInput.from_arrays(arr, now,
+                                              clock_offset_s=self._monotonic_minus_ros_s())
         except ExoError as err:
             self._reject('reference', err)
             return
