@@ -3,32 +3,69 @@
 `required_node` needs `launch` and `launch_ros` (a ROS 2 install has them; the suite's nodes do
 not use them, so they are imported when it is called): a node that fails to start or dies --
 the hardware_bridge above all -- shuts every other process of the launch down, so no
-controller keeps publishing torques to an arm whose bridge is gone. The managed nodes
-(hardware_bridge, joint_controller) are launch_ros LifecycleNodes, so `ros2 launch` sees their
-transitions and a launch file can drive them with ChangeState events.
+controller keeps publishing torques to an arm whose bridge is gone.
+
+The managed nodes (hardware_bridge, joint_controller) are launch_ros LifecycleNodes started with
+their own `autostart` off: the launch drives their transitions with ChangeState events. It
+configures both (the bridge's drives boot, DISABLED) and then activates the controller; the
+bridge's activation (power to the motors) stays the operator's. With the launch argument
+`autostart:=false` it sends none, and both wait unconfigured for `ros2 lifecycle set`.
 """
 from __future__ import annotations
 
 from pathlib import Path
 import yaml
 
-__all__ = ['LIFECYCLE_EXECUTABLES', 'required_node', 'controller_law']
+__all__ = ['LIFECYCLE_EXECUTABLES', 'ACTIVATED_AT_START', 'required_node', 'controller_law']
 
 # the executables that are rclpy lifecycle nodes (configure / activate / deactivate / cleanup)
 LIFECYCLE_EXECUTABLES = ('hardware_bridge', 'joint_controller')
+# those the launch also activates once configured (never the bridge: that enables the motors)
+ACTIVATED_AT_START = ('joint_controller',)
 
 
 def required_node(**kwargs):
-    """A launch_ros Node (same arguments) whose exit, for any reason, shuts the launch down; a
-    LifecycleNode (namespace '' unless given) for the LIFECYCLE_EXECUTABLES."""
+    """A launch_ros Node (same arguments) whose exit, for any reason, shuts the launch down. For
+    the LIFECYCLE_EXECUTABLES: a LifecycleNode (namespace '' unless given, own autostart off)
+    with the launch's start-up transitions, all in one GroupAction."""
     from launch_ros.actions import LifecycleNode, Node
-    name = kwargs.get('name') or kwargs.get('executable', 'a node')
-    action = Node
-    if kwargs.get('executable') in LIFECYCLE_EXECUTABLES:
-        action = LifecycleNode
-        kwargs.setdefault('namespace', '')
-    return action(on_exit=_shut_down(f'{name} exited: a required process of this launch'),
-                  **kwargs)
+    executable = kwargs.get('executable')
+    name = kwargs.get('name') or executable or 'a node'
+    on_exit = _shut_down(f'{name} exited: a required process of this launch')
+    if executable not in LIFECYCLE_EXECUTABLES:
+        return Node(on_exit=on_exit, **kwargs)
+    from launch.actions import GroupAction
+    condition = kwargs.pop('condition', None)
+    kwargs.setdefault('namespace', '')
+    kwargs['parameters'] = [*kwargs.get('parameters', []), {'autostart': False}]
+    node = LifecycleNode(on_exit=on_exit, **kwargs)
+    return GroupAction([node, *_start_up(node, activate=executable in ACTIVATED_AT_START)],
+                       scoped=False, condition=condition)
+
+
+def _start_up(node, activate: bool) -> list:
+    """configure (and then activate) `node` unless the launch argument autostart is false."""
+    from launch.actions import EmitEvent, RegisterEventHandler
+    from launch.conditions import IfCondition
+    from launch.events import matches_action
+    from launch.substitutions import LaunchConfiguration
+    from launch_ros.event_handlers import OnStateTransition
+    from launch_ros.events.lifecycle import ChangeState
+    from lifecycle_msgs.msg import Transition
+
+    enabled = IfCondition(LaunchConfiguration('autostart', default='true'))
+
+    def change(transition: int):
+        return EmitEvent(event=ChangeState(lifecycle_node_matcher=matches_action(node),
+                                           transition_id=transition), condition=enabled)
+    actions = [change(Transition.TRANSITION_CONFIGURE)]
+    if activate:
+        # only the launch's own configure leads to an activate (not a later one by a user)
+        actions.insert(0, RegisterEventHandler(OnStateTransition(
+            target_lifecycle_node=node, start_state='configuring', goal_state='inactive',
+            entities=[change(Transition.TRANSITION_ACTIVATE)], handle_once=True),
+            condition=enabled))
+    return actions
 
 
 def _shut_down(reason: str):

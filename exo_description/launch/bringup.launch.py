@@ -49,10 +49,9 @@ def _nodes(context) -> list:
     """The nodes, with the optional parameters passed only when given."""
     arg = {name: LaunchConfiguration(name).perform(context)
            for name in ('robot', 'mode', 'law', 'method', 'cable_method', 'can.interface',
-                        'can.channel', 'emulate', 'autostart')}
+                        'can.channel', 'emulate')}
     robot = {'robot': arg['robot']}
-    managed = {'autostart': arg['autostart'] == 'true'}
-    bridge = dict(robot, mode=arg['mode'], **managed)
+    bridge = dict(robot, mode=arg['mode'])
     if arg['mode'] == 'can':
         bridge.update({'can.interface': arg['can.interface'], 'emulate': arg['emulate'] == 'true'})
         if arg['can.channel']:
@@ -74,7 +73,7 @@ def _nodes(context) -> list:
                       parameters=[bridge], output='screen'),
         required_node(package='exo_controller', executable='joint_controller',
                       name='joint_controller',
-                      parameters=[dict(given('law', 'law'), **managed)], output='screen'),
+                      parameters=[given('law', 'law')], output='screen'),
         required_node(package='exo_planner', executable='planner', name='planner',
                       parameters=[given('method', 'method')], remappings=planner_goal,
                       output='screen'),
@@ -111,10 +110,10 @@ def generate_launch_description() -> LaunchDescription:
         DeclareLaunchArgument('emulate', default_value='false', choices=['true', 'false'],
                               description='mode can: emulated EPOS4 drives (virtual bus only)'),
         DeclareLaunchArgument('autostart', default_value='true', choices=['true', 'false'],
-                              description='hardware_bridge configures itself (drives booted, '
-                                          'DISABLED) and joint_controller configures and '
-                                          'activates; false: both wait unconfigured for '
-                                          '`ros2 lifecycle set`'),
+                              description='the launch configures hardware_bridge (drives '
+                                          'booted, DISABLED) and configures and activates '
+                                          'joint_controller; false: both wait unconfigured '
+                                          'for `ros2 lifecycle set`'),
         DeclareLaunchArgument('record', default_value='false', choices=['true', 'false'],
                               description='record a bag with bag_record'),
         DeclareLaunchArgument(

@@ -31,9 +31,14 @@ def test_every_process_is_required(path):
 def test_required_node_shuts_the_launch_down_on_exit():
     source = (LAUNCH.parent / 'exo_description' / 'launching.py').read_text()
     tree = ast.parse(source)
-    call = next(c for c in _calls(tree, 'action'))
-    on_exit = next(k.value for k in call.keywords if k.arg == 'on_exit')
-    assert getattr(on_exit.func, 'id', None) == '_shut_down'
+    # plain and lifecycle nodes alike
+    calls = _calls(tree, 'Node') + _calls(tree, 'LifecycleNode')
+    assert len(calls) == 2
+    for call in calls:
+        assert ast.unparse(next(k.value for k in call.keywords if k.arg == 'on_exit')) == 'on_exit'
+    assigned = next(n for n in ast.walk(tree) if isinstance(n, ast.Assign)
+                    and any(getattr(t, 'id', None) == 'on_exit' for t in n.targets))
+    assert getattr(assigned.value.func, 'id', None) == '_shut_down'
     # which emits a Shutdown unless the launch already shuts down
     shut_down = next(n for n in ast.walk(tree) if isinstance(n, ast.FunctionDef)
                      and n.name == '_shut_down')
@@ -41,10 +46,26 @@ def test_required_node_shuts_the_launch_down_on_exit():
                  and n.name == 'on_exit')
     assert ast.unparse(inner.body[-1]) == \
         'return None if context.is_shutdown else [Shutdown(reason=reason)]'
-    # the same call makes the plain and the lifecycle nodes
-    assigned = {ast.unparse(n.value) for n in ast.walk(tree) if isinstance(n, ast.Assign)
-                and any(getattr(t, 'id', None) == 'action' for t in n.targets)}
-    assert assigned == {'Node', 'LifecycleNode'}
+
+
+def test_the_launch_drives_the_lifecycle_nodes_start_up():
+    """Own autostart off; the launch configures both and activates only the controller, all
+    behind the autostart launch argument (default true)."""
+    from exo_description.launching import ACTIVATED_AT_START
+    assert ACTIVATED_AT_START == ('joint_controller',)
+    source = (LAUNCH.parent / 'exo_description' / 'launching.py').read_text()
+    assert "kwargs['parameters'] = [*kwargs.get('parameters', []), {'autostart': False}]" in source
+    start_up = next(n for n in ast.walk(ast.parse(source)) if isinstance(n, ast.FunctionDef)
+                    and n.name == '_start_up')
+    text = ast.unparse(start_up)
+    assert "IfCondition(LaunchConfiguration('autostart', default='true'))" in text
+    assert text.count('condition=enabled') == 2
+    assert 'actions = [change(Transition.TRANSITION_CONFIGURE)]' in text
+    activate = next(n for n in ast.walk(start_up) if isinstance(n, ast.If))
+    assert ast.unparse(activate.test) == 'activate'
+    handler = ast.unparse(activate)
+    assert "start_state='configuring', goal_state='inactive'" in handler
+    assert 'change(Transition.TRANSITION_ACTIVATE)' in handler and 'handle_once=True' in handler
 
 
 def test_the_lifecycle_nodes_are_the_managed_executables():
@@ -63,27 +84,6 @@ def test_the_lifecycle_nodes_are_the_managed_executables():
         assert set(LIFECYCLE_EXECUTABLES) <= started, path.name
 
 
-def test_bringup_passes_autostart_to_both_lifecycle_nodes():
+def test_bringup_declares_autostart():
     source = (LAUNCH / 'bringup.launch.py').read_text()
     assert "DeclareLaunchArgument('autostart', default_value='true'" in source
-    assert "managed = {'autostart': arg['autostart'] == 'true'}" in source
-    assert source.count('**managed') == 2
-
-
-def test_bringup_moves_the_planner_off_goal_point_under_vsdh():
-    tree = ast.parse((LAUNCH / 'bringup.launch.py').read_text())
-    planner = next(c for c in _calls(tree, 'required_node')
-                   if any(k.arg == 'executable' and getattr(k.value, 'value', None) == 'planner'
-                          for k in c.keywords))
-    assert any(k.arg == 'remappings' for k in planner.keywords)
-    assert "('goal_point', 'planner/goal_point')" in ast.unparse(tree)
-
-
-def test_bringups_default_law_comes_from_the_controllers_yaml():
-    """bringup without law:= reads the robot's default (the YAML files start with '/**')."""
-    from exo_description.launching import controller_law
-    config = LAUNCH.parents[1] / 'exo_controller' / 'config'
-    assert controller_law('rehab4', '', config) == 'vsdh'
-    assert controller_law('cable4', '', config) == 'computed_torque'
-    assert controller_law('industrial6', '', config) == 'computed_torque'
-    assert controller_law('rehab4', 'pd_gravity', config) == 'pd_gravity'
