@@ -68,14 +68,23 @@ def _start_up(node, activate: bool) -> list:
     return actions
 
 
+# set in the launch context once a required process's exit has asked for the shutdown
+_SHUTDOWN_SENT = 'exo_required_exit_shutdown_sent'
+
+
 def _shut_down(reason: str):
-    """on_exit of a required process: shut the launch down, unless it already is. (A Shutdown
-    per process exiting in a shutdown made launch_ros log "Cannot shutdown a ROS adapter that
-    is not running" once for each.)"""
+    """on_exit of a required process: shut the launch down, unless it already is or another
+    required process's exit already asked for it. (A Shutdown per process exiting made
+    launch_ros log "Cannot shutdown a ROS adapter that is not running" for each after the
+    first: nodes stopped together by a SIGINT to the process group exit before the launch has
+    processed the first Shutdown.)"""
     from launch.actions import Shutdown
 
     def on_exit(event, context):
-        return None if context.is_shutdown else [Shutdown(reason=reason)]
+        if context.is_shutdown or context.get_locals_as_dict().get(_SHUTDOWN_SENT):
+            return None
+        context.extend_globals({_SHUTDOWN_SENT: True})
+        return [Shutdown(reason=reason)]
     return on_exit
 
 

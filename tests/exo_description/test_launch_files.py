@@ -2,6 +2,8 @@
 they start is a `required_node`, whose exit shuts the whole launch down, and bringup gives
 goal_point one owner."""
 import ast
+import sys
+import types
 from pathlib import Path
 
 import pytest
@@ -39,13 +41,50 @@ def test_required_node_shuts_the_launch_down_on_exit():
     assigned = next(n for n in ast.walk(tree) if isinstance(n, ast.Assign)
                     and any(getattr(t, 'id', None) == 'on_exit' for t in n.targets))
     assert getattr(assigned.value.func, 'id', None) == '_shut_down'
-    # which emits a Shutdown unless the launch already shuts down
-    shut_down = next(n for n in ast.walk(tree) if isinstance(n, ast.FunctionDef)
-                     and n.name == '_shut_down')
-    inner = next(n for n in ast.walk(shut_down) if isinstance(n, ast.FunctionDef)
-                 and n.name == 'on_exit')
-    assert ast.unparse(inner.body[-1]) == \
-        'return None if context.is_shutdown else [Shutdown(reason=reason)]'
+
+
+class _FakeContext:
+    """What on_exit reads of launch's LaunchContext: is_shutdown, locals, extend_globals."""
+
+    def __init__(self):
+        self.is_shutdown = False
+        self._globals = {}
+
+    def get_locals_as_dict(self):
+        return dict(self._globals)
+
+    def extend_globals(self, extensions):
+        self._globals.update(extensions)
+
+
+@pytest.fixture
+def launching_with_fake_launch(monkeypatch):
+    """exo_description.launching with a stand-in `launch.actions.Shutdown` (no launch here)."""
+    actions = types.ModuleType('launch.actions')
+    actions.Shutdown = lambda reason: ('Shutdown', reason)
+    package = types.ModuleType('launch')
+    package.actions = actions
+    monkeypatch.setitem(sys.modules, 'launch', package)
+    monkeypatch.setitem(sys.modules, 'launch.actions', actions)
+    from exo_description import launching
+    return launching
+
+
+def test_only_the_first_required_exit_asks_for_the_shutdown(launching_with_fake_launch):
+    # a SIGINT to the process group stops the bridge and the controller together: both exits
+    # reach the launch before it has processed the first Shutdown
+    ctx = _FakeContext()
+    bridge = launching_with_fake_launch._shut_down('hardware_bridge exited')
+    controller = launching_with_fake_launch._shut_down('joint_controller exited')
+    assert bridge(None, ctx) == [('Shutdown', 'hardware_bridge exited')]
+    assert controller(None, ctx) is None
+    assert bridge(None, ctx) is None
+
+
+def test_no_shutdown_from_an_exit_while_the_launch_shuts_down(launching_with_fake_launch):
+    ctx = _FakeContext()
+    ctx.is_shutdown = True
+    assert launching_with_fake_launch._shut_down('bridge exited')(None, ctx) is None
 
 
 def test_the_launch_drives_the_lifecycle_nodes_start_up():
