@@ -88,6 +88,19 @@ def _shut_down(reason: str):
     return on_exit
 
 
+# the planner's method for point goals where its own default (zd) does not suit the robot:
+# cable4's ZD line from its resting pose (elbow nearly straight) crosses the workspace at 0.98 of
+# the velocity limits and is tracked 0.3 rad off in the offline loop (the bridge's supervisor
+# stops it as a runaway); paper 002's polynomial plans in joint space with tensions kept feasible
+PLANNER_METHODS = {'cable4': 'poly_nullspace'}
+
+
+def planner_method(robot: str, method: str) -> str:
+    """The planner's `method`: the given one, else PLANNER_METHODS' for `robot`, else '' (the
+    planner's own default)."""
+    return method or PLANNER_METHODS.get(robot, '')
+
+
 def controller_law(robot: str, law: str, config_dir: Path) -> str:
     """The joint_controller's law: `law` if given, else the robot's default from
     `config_dir`/joint_controller_<robot>.yaml (the controller package's config folder)."""

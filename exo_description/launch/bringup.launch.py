@@ -15,11 +15,13 @@ law:=position with them; torque laws need CST drives (rehab4, cable4 tables).
 
 Arguments: `robot` (industrial6 | rehab4 | cable4), `mode` (sim | can: the bridge's backend),
 `law` (joint_controller: vsdh | pd_gravity | computed_torque | position), `method` (planner:
-zd | sndf | poly_nullspace), `cable_method` (cable_allocator: min_norm | min_sum | safety),
+zd | sndf | poly_nullspace; empty: poly_nullspace for cable4, paper 002's plan that keeps the
+tensions feasible, else zd), `cable_method` (cable_allocator: min_norm | min_sum | safety),
 `can.interface`, `can.channel`, `emulate` (mode can: in-process emulated drives on the virtual
 bus), `autostart` (false: the two lifecycle nodes, hardware_bridge and joint_controller, wait
-unconfigured for `ros2 lifecycle set`), `record` and `bag`. `law`, `method` and `cable_method` left empty keep each node's
-per-robot defaults (the YAML files in each package's share/<package>/config).
+unconfigured for `ros2 lifecycle set`), `record` and `bag`. `law` and `cable_method` left
+empty keep each node's per-robot defaults (the YAML files in each package's
+share/<package>/config).
 
 Every node is required: if one fails to start or exits (the bridge above all), the whole
 launch shuts down. One owner per goal topic: when the controller's law is vsdh (rehab4's
@@ -31,6 +33,9 @@ goal_path topics, or the planner's circle):
 
     ros2 service call /hardware_bridge/enable std_srvs/srv/Trigger
     ros2 service call /planner/plan_circle std_srvs/srv/Trigger
+    # cable4: paper 002's target x_f [m]
+    ros2 topic pub --once /goal_point geometry_msgs/msg/PointStamped \\
+        "{point: {x: -0.4321, y: -0.2044, z: 0.3156}}"
 """
 from pathlib import Path
 
@@ -39,7 +44,7 @@ from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.conditions import IfCondition
 from launch.substitutions import LaunchConfiguration, PythonExpression
-from exo_description.launching import controller_law, required_node
+from exo_description.launching import controller_law, planner_method, required_node
 
 RECORD_TOPICS = ['joint_states', 'joint_command', 'cable_command', 'cable_states',
                  'joint_trajectory', 'planned_path', 'diagnostics']
@@ -66,6 +71,9 @@ def _nodes(context) -> list:
         if controller_law(arg['robot'], arg['law'], Path(get_package_share_directory(
             'exo_controller')) / 'config') == 'vsdh' else []
 
+    method = planner_method(arg['robot'], arg['method'])
+    planner = dict(robot, **({'method': method} if method else {}))
+
     return [
         required_node(package='exo_description', executable='description_publisher',
                       name='description_publisher', parameters=[robot], output='screen'),
@@ -75,7 +83,7 @@ def _nodes(context) -> list:
                       name='joint_controller',
                       parameters=[given('law', 'law')], output='screen'),
         required_node(package='exo_planner', executable='planner', name='planner',
-                      parameters=[given('method', 'method')], remappings=planner_goal,
+                      parameters=[planner], remappings=planner_goal,
                       output='screen'),
         required_node(package='exo_controller', executable='cable_allocator',
                       name='cable_allocator',
@@ -97,7 +105,8 @@ def generate_launch_description() -> LaunchDescription:
                               description="joint_controller law; '' = the robot's default"),
         DeclareLaunchArgument('method', default_value='',
                               choices=['', 'zd', 'sndf', 'poly_nullspace'],
-                              description="planner method for point goals; '' = default (zd)"),
+                              description="planner method for point goals; '' = the robot's "
+                                          "(poly_nullspace for cable4, else zd)"),
         DeclareLaunchArgument('cable_method', default_value='',
                               choices=['', 'min_norm', 'min_sum', 'safety'],
                               description="cable_allocator method (cable4); '' = default"),

@@ -126,3 +126,10 @@ def test_the_lifecycle_nodes_are_the_managed_executables():
 def test_bringup_declares_autostart():
     source = (LAUNCH / 'bringup.launch.py').read_text()
     assert "DeclareLaunchArgument('autostart', default_value='true'" in source
+
+
+def test_bringup_takes_the_planner_method_per_robot():
+    tree = ast.parse((LAUNCH / 'bringup.launch.py').read_text())
+    calls = _calls(tree, 'planner_method')
+    assert len(calls) == 1
+    assert [ast.unparse(a) for a in calls[0].args] == ["arg['robot']", "arg['method']"]
