@@ -50,6 +50,7 @@ class StatePredictor:
         self.max_horizon_s = float(max_horizon_s)
         self.lower = np.asarray(robot.lower, dtype=float)
         self.upper = np.asarray(robot.upper, dtype=float)
+        self._lower, self._upper = self.lower.tolist(), self.upper.tolist()
         self._history = int(history)
         self._sent: list = []          # send times [s], increasing
         self._tau: list = []
@@ -62,9 +63,10 @@ class StatePredictor:
             if not np.all(np.isfinite(arr)) or np.any(arr < 0.0):
                 raise ControllerInputError(f'prediction {name}={arr.tolist()} must be >= 0')
         self._friction = bool(np.any(self.viscous > 0) or np.any(self.coulomb > 0))
+        self._viscous, self._coulomb = self.viscous.tolist(), self.coulomb.tolist()
         self._last: Optional[tuple] = None     # the previous measurement (q, v, stamp)
         self._m_eff_key: Optional[bytes] = None
-        self._m_eff: Optional[np.ndarray] = None
+        self._m_eff: Optional[list] = None
 
     def reset(self) -> None:
         """Forget the command history and the bias (e.g. after a state fault)."""
@@ -76,6 +78,7 @@ class StatePredictor:
         """Take `other`'s friction and horizon, keeping this one's history and bias."""
         self.max_horizon_s = other.max_horizon_s
         self.viscous, self.coulomb, self._friction = other.viscous, other.coulomb, other._friction
+        self._viscous, self._coulomb = other._viscous, other._coulomb
         self._m_eff_key = None
 
     def observe(self, q, v, stamp_s: float, command_delay_s: float) -> None:
@@ -112,48 +115,63 @@ class StatePredictor:
 
         Without any command recorded, or for a horizon <= 0, the measured state is returned.
         """
-        q = np.array(q, dtype=float)
-        v = np.array(v, dtype=float)
         horizon = min(until_s - stamp_s, self.max_horizon_s)
         if horizon <= 0.0 or not self._tau:
-            return q, v, 0.0
+            return np.array(q, dtype=float), np.array(v, dtype=float), 0.0
         q, v = self._integrate(q, v, stamp_s, horizon, command_delay_s, self.bias)
         return q, v, horizon
 
-    def _effective_inertia(self, q: np.ndarray) -> np.ndarray:
+    def _effective_inertia(self, q: np.ndarray) -> list:
         """1 / diag(M(q)^-1) per joint [kg m^2]; the newest one is kept, since the next cycle's
         `observe` starts from the state this cycle's `predict` started from."""
         key = q.tobytes()
         if self._m_eff_key != key:
-            self._m_eff = 1.0 / np.diag(pin.computeMinverse(self.model, self.data, q))
+            self._m_eff = (1.0 / np.diag(pin.computeMinverse(self.model, self.data, q))).tolist()
             self._m_eff_key = key
         return self._m_eff
 
     def _integrate(self, q, v, t: float, horizon: float, command_delay_s: float, bias=None):
+        """Semi-implicit Euler over `horizon` from (q, v) at `t`; fresh arrays (q, v).
+
+        Per joint in plain floats (a 4- to 6-element numpy operation costs more than its
+        arithmetic): the same operations in the same order as the vector form
+        ``v += h (a + bias); v *= visc; v -= clip(v, -dv, dv); q += h v`` and the hard stops.
+        """
         n_steps = max(1, int(math.ceil(horizon / self.step_s - 1e-9)))
         h = horizon / n_steps
+        q_arr = np.array(q, dtype=float)
+        v_arr = np.array(v, dtype=float)
         friction = self._friction
         if friction:    # viscous (implicit) and sticking Coulomb friction, as the arm has
-            m_eff = self._effective_inertia(q)
-            visc = 1.0 / (1.0 + h * self.viscous / m_eff)
-            dv_coulomb = h * self.coulomb / m_eff
-            neg_dv_coulomb = -dv_coulomb
-        model, data, lower, upper = self.model, self.data, self.lower, self.upper
+            m_eff = self._effective_inertia(q_arr)
+            visc = [1.0 / (1.0 + h * b / m) for b, m in zip(self._viscous, m_eff)]
+            dv_coulomb = [h * c / m for c, m in zip(self._coulomb, m_eff)]
+        bias_list = None if bias is None else bias.tolist()
+        q_list, v_list = q_arr.tolist(), v_arr.tolist()
+        model, data, lower, upper = self.model, self.data, self._lower, self._upper
+        joints = range(len(q_list))
         for _ in range(n_steps):
             tau = self._torque_at(t + 0.5 * h, command_delay_s)
-            a = pin.aba(model, data, q, v, tau)
-            if bias is not None:
-                a += bias
-            v = v + h * a
-            if friction:
-                v = v * visc
-                # 0 within +-dv, else v - sign(v) dv
-                v = v - np.minimum(np.maximum(v, neg_dv_coulomb), dv_coulomb)
-            q = q + h * v
+            a = pin.aba(model, data, q_arr, v_arr, tau).tolist()
+            for i in joints:
+                a_i = a[i] if bias_list is None else a[i] + bias_list[i]
+                v_i = v_list[i] + h * a_i
+                if friction:
+                    v_i = v_i * visc[i]
+                    dv = dv_coulomb[i]
+                    if v_i > dv:
+                        v_i = v_i - dv
+                    elif v_i < -dv:
+                        v_i = v_i + dv
+                    else:       # sticks (a NaN stays NaN)
+                        v_i = v_i - v_i
+                q_i = q_list[i] + h * v_i
+                if q_i < lower[i]:       # the hard stops, as the arm has them
+                    q_i, v_i = lower[i], (v_i if v_i > 0.0 else 0.0)
+                elif q_i > upper[i]:
+                    q_i, v_i = upper[i], (v_i if v_i < 0.0 else 0.0)
+                q_list[i], v_list[i] = q_i, v_i
+            q_arr[:] = q_list
+            v_arr[:] = v_list
             t += h
-            inside = np.minimum(np.maximum(q, lower), upper)
-            if inside.tobytes() != q.tobytes():       # the hard stops, as the arm has them
-                lo, hi = q < lower, q > upper
-                q = inside
-                v = np.where(lo, np.maximum(v, 0.0), np.where(hi, np.minimum(v, 0.0), v))
-        return q, v
+        return q_arr, v_arr
