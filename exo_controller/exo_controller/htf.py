@@ -104,6 +104,7 @@ class HtfSmoother:
                                          (self.n,)).copy()
         if np.any(~np.isfinite(self.threshold)) or np.any(self.threshold < 0.0):
             raise ControllerInputError(f'step_threshold_nm={step_threshold_nm} must be >= 0')
+        self._threshold = self.threshold.tolist()
         self._fractions = (htf_fraction(htf_arguments(self.steps), exact_ends)
                            if self.steps >= 2 else np.array([0.0, 1.0]))
         self._start = np.zeros(self.n)
@@ -152,6 +153,14 @@ class HtfSmoother:
                              else np.where(mask, tau_from, self._last_demand))
         self._prev_demand = self._last_demand.copy()
 
+    def _any_step(self, demand: np.ndarray) -> bool:
+        """Whether any joint's demand departs from the trend by more than the threshold; in
+        plain floats, the same arithmetic as `step`'s vector form."""
+        last = self._last_demand.tolist()
+        trend = last if self._prev_demand is None else \
+            [2.0 * a - b for a, b in zip(last, self._prev_demand.tolist())]
+        return any(abs(d - t) > th for d, t, th in zip(demand.tolist(), trend, self._threshold))
+
     def step(self, demand) -> np.ndarray:
         """The torque to output this cycle for the demanded `demand` (n,) [N m]."""
         demand = np.asarray(demand, dtype=float)
@@ -162,15 +171,15 @@ class HtfSmoother:
             self._last_demand = demand.copy()
             self._output = demand.copy()
             return demand.copy()
+        if self._settled and not self._any_step(demand):    # no ramp running nor starting
+            out = demand.copy()
+            self._prev_demand = self._last_demand
+            self._last_demand = self._output = out
+            return out.copy()
         last = len(self._fractions) - 1
         trend = self._last_demand if self._prev_demand is None else \
             2.0 * self._last_demand - self._prev_demand
         steps = np.abs(demand - trend) > self.threshold
-        if self._settled and not steps.any():    # no ramp running nor starting: pass through
-            self._prev_demand = self._last_demand
-            self._last_demand = demand.copy()
-            self._output = demand.copy()
-            return demand.copy()
         jump = steps & (self._k >= last)
         if np.any(jump):
             self._start = np.where(jump, self._output, self._start)

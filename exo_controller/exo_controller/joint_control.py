@@ -235,6 +235,15 @@ class _Values(MappingABC):
         return repr(dict(self.items()))
 
 
+def _checked(values, n: int, field: str) -> np.ndarray:
+    """`check_vector` (a finite float copy of shape (n,)) with its checks in plain floats for the
+    valid input of every cycle; an invalid one gets `check_vector`'s own error."""
+    arr = np.array(values, dtype=float)
+    if arr.shape == (n,) and all(map(math.isfinite, arr.tolist())):
+        return arr
+    return check_vector(arr, n, field)
+
+
 def _robot_array(values, n: int, field_name: str) -> np.ndarray:
     arr = np.asarray(values, dtype=float)
     if arr.size == 1:
@@ -307,6 +316,8 @@ class JointControlLoop:
         if not math.isfinite(params.command_delay_s):
             raise ControllerInputError(f'command_delay={params.command_delay_s} must be finite')
         self.params = params
+        self._law_name = self.law.value
+        self._idle_message = {m: f'{m.value}ing with {self.law.value}' for m in Mode}
         self.period_s = period = 1.0 / params.rate_hz
         # damping held over the loop's unpredicted delay as well as its period (see prediction.py)
         damping_period = max(period, params.delay_budget_s)
@@ -427,13 +438,13 @@ class JointControlLoop:
             if state.names is not None and tuple(state.names) != self.names:
                 raise ControllerInputError(f'state joint names {list(state.names)} are not '
                                            f'{list(self.names)}')
-            q = check_vector(state.q, self.n, 'joint_states.position')
+            q = _checked(state.q, self.n, 'joint_states.position')
             if state.v is None:
                 if self.law is not Law.POSITION:
                     raise ControllerInputError('joint_states.velocity is empty; torque laws need it')
                 v = np.zeros(self.n)
             else:
-                v = check_vector(state.v, self.n, 'joint_states.velocity')
+                v = _checked(state.v, self.n, 'joint_states.velocity')
         except ControllerError as err:
             self._state_error = str(err)
             return
@@ -496,7 +507,7 @@ class JointControlLoop:
         dt = (1.0 / self.params.rate_hz if self._last_step_s is None
               else min(max(now_s - self._last_step_s, 1e-6), 10.0 / self.params.rate_hz))
         self._last_step_s = now_s
-        values = _Values(law=self.law.value)
+        values = _Values(law=self._law_name)
         if self._q is None:
             msg = self._state_error or 'no joint state received yet'
             return None, [Status(STATUS_NAME, Level.ERROR, f'no valid joint state: {msg}; '
@@ -513,7 +524,7 @@ class JointControlLoop:
         elif state_age > self.params.command_timeout_s:
             state_fault = ('stale joint state: older than command_timeout '
                            f'{self.params.command_timeout_s} s')
-        values['state_age_s'] = f'{state_age:.3f}'
+        values['state_age_s'] = lambda: f'{state_age:.3f}'
         ref_fault = self._ref_error
         if ref_fault is None and self._ref is not None and self.params.reference_timeout_s > 0.0:
             age = now_s - self._ref.received_s
@@ -541,7 +552,7 @@ class JointControlLoop:
                 self._observed_stamp_s = self._stamp_s
             q, v, horizon = self.predictor.predict(q, v, self._stamp_s, now_s + command_delay,
                                                    command_delay)
-            values['prediction_s'] = f'{horizon:.4f}'
+            values['prediction_s'] = lambda: f'{horizon:.4f}'
         if delay_warning is not None:
             problems.append(delay_warning)
             level = max(level, Level.WARN)
@@ -579,7 +590,7 @@ class JointControlLoop:
         values['mode'] = mode.value
         self._mode = mode
         self._was_state_fault = state_fault is not None
-        message = '; '.join(problems) if problems else f'{mode.value}ing with {self.law.value}'
+        message = '; '.join(problems) if problems else self._idle_message[mode]
         return cmd, [Status(STATUS_NAME, level, message, values=values)]
 
     def _target(self, now_s: float, q: np.ndarray):
@@ -633,14 +644,14 @@ class JointControlLoop:
             smoothed = True
             last = self.vsdh.last
             if last is not None and self.vsdh.plane is not None:
-                values['plane_distance_m'] = f'{last.plane_distance_m:.3e}'
+                values['plane_distance_m'] = lambda: f'{last.plane_distance_m:.3e}'
             values['goal_error_m'] = lambda: f'{float(np.linalg.norm(last.dx)):.3e}'
         else:
             if (entering or self._ref is not self._tracked_ref) and hasattr(self.tracker, 'reset'):
                 self.tracker.reset()
             self._tracked_ref = self._ref
             tau = self.tracker.step(now_s, q, v, *target)
-        if not np.isfinite(tau).all():
+        if not all(map(math.isfinite, tau.tolist())):
             problems.append('law produced a non-finite torque: holding')
             self._ref, self._ref_error = None, 'law produced a non-finite torque'
             self._q_hold = q.copy()
@@ -651,7 +662,7 @@ class JointControlLoop:
                 self.vsd.reset(q, v, tau if self._last_output is None else self._last_output)
             tau = self.vsd.step(tau, q, v, dt)
         tau, clamped = clamp_effort(tau, self.robot.effort_limit)
-        self._clamped = bool(clamped.any())
+        self._clamped = any(clamped.tolist())
         if self._clamped:
             level = max(level, Level.WARN)
             problems.append('effort clamped to the URDF limits on '

@@ -91,10 +91,12 @@ class StatePredictor:
         if not 0.0 < dt <= self.max_horizon_s:
             return
         _, v_pred = self._integrate(last[0], last[1], last[2], dt, command_delay_s)
-        residual = (np.asarray(v, dtype=float) - v_pred) / dt
         alpha = dt / (dt + self.bias_time_constant_s)
-        self.bias = np.clip(self.bias + alpha * (residual - self.bias),
-                            -self.max_bias_rad_s2, self.max_bias_rad_s2)
+        limit = self.max_bias_rad_s2
+        # per joint, clip(bias + alpha (residual - bias), -limit, limit), residual = (v - v_pred) / dt
+        self.bias = np.array([min(max(b + alpha * ((v_i - p_i) / dt - b), -limit), limit)
+                              for b, v_i, p_i in zip(self.bias.tolist(), self._last[1].tolist(),
+                                                     v_pred.tolist())])
 
     def record(self, sent_s: float, tau: np.ndarray) -> None:
         """A torque command sent at `sent_s` (loop time base)."""

@@ -81,3 +81,27 @@ def test_a_non_finite_prediction_stays_non_finite():
     p.record(0.0, np.ones(4))
     q, v, _ = p.predict((robot.lower + robot.upper) / 2, [np.nan, 0.0, 0.0, 0.0], 0.0, 0.01, 0.0)
     assert np.isnan(v).any() and np.isnan(q).any()
+
+
+def test_the_bias_update_is_the_vector_form_bit_for_bit():
+    robot = load_robot('rehab4')
+    rng = np.random.default_rng(9)
+    p = StatePredictor(robot, viscous_friction=0.5, coulomb_friction=0.1, max_bias_rad_s2=3.0)
+    for i in range(40):
+        p.record(0.005 * i, rng.uniform(-8.0, 8.0, 4))
+    clipped = 0
+    for k in range(60):
+        q = robot.lower + (robot.upper - robot.lower) * rng.uniform(0.1, 0.9, 4)
+        v = rng.uniform(-3.0, 3.0, 4)
+        stamp = 0.05 + 0.005 * k
+        last, bias = p._last, p.bias.copy()
+        p.observe(q, v, stamp, 0.004)
+        if last is None:
+            continue
+        dt = stamp - last[2]
+        _, v_pred = vector_integrate(p, last[0], last[1], last[2], dt, 0.004)
+        alpha = dt / (dt + p.bias_time_constant_s)
+        expected = np.clip(bias + alpha * ((v - v_pred) / dt - bias), -3.0, 3.0)
+        assert p.bias.tobytes() == expected.tobytes()
+        clipped += int(np.sum(np.abs(expected) == 3.0))
+    assert clipped > 0

@@ -1,0 +1,61 @@
+"""JointControlLoop's per-cycle checks in plain floats reject what `check_vector` rejects, with
+its messages, and status values formatted on read are those of the cycle that made them."""
+import numpy as np
+import pytest
+
+from exo_description import load_robot
+from exo_controller.errors import ControllerInputError
+from exo_controller.joint_control import JointControlLoop, LoopParams, StateInput, TrajectoryInput, _checked
+from exo_controller.reference import JointTrajectoryReference
+from exo_controller.safety import check_vector
+from exo_msgs_py.conversions import Level
+
+
+@pytest.mark.parametrize('values', [[0.1, np.nan, 0.0, 0.2], [np.inf, 0, 0, 0], [0.0, 0.0, 0.0, -np.inf],
+                                    [0.1, 0.2, 0.3], [[0.1, 0.2, 0.3, 0.4]], 1.0])
+def test_an_invalid_vector_gets_check_vectors_error(values):
+    with pytest.raises(ControllerInputError) as expected:
+        check_vector(values, 4, 'joint_states.position')
+    with pytest.raises(ControllerInputError) as got:
+        _checked(values, 4, 'joint_states.position')
+    assert str(got.value) == str(expected.value)
+
+
+def test_a_valid_vector_is_a_float_copy():
+    src = np.array([1, 2, 3, 4])
+    out = _checked(src, 4, 'q')
+    assert out.dtype == float and np.array_equal(out, src) and not np.shares_memory(out, src)
+    big = _checked([1e308, -1e308, 0.0, 5e-324], 4, 'q')
+    assert big.tolist() == [1e308, -1e308, 0.0, 5e-324]
+
+
+def _tracking_loop():
+    robot = load_robot('rehab4')
+    loop = JointControlLoop(robot, LoopParams(law='computed_torque'))
+    q = (robot.lower + robot.upper) / 2
+    loop.set_state(StateInput(q, np.zeros(4), 0.0))
+    loop.set_reference(TrajectoryInput(JointTrajectoryReference([0.0, 2.0], [q, q + 0.1]), 0.0, 0.0))
+    loop.step(0.005)
+    return robot, loop, q
+
+
+@pytest.mark.parametrize('bad, what', [([np.nan, 0, 0, 0], 'position'), ([0, 0, np.inf, 0], 'velocity')])
+def test_a_non_finite_state_still_holds_with_an_error(bad, what):
+    robot, loop, q = _tracking_loop()
+    state = StateInput(bad, np.zeros(4), 0.01) if what == 'position' else StateInput(q, bad, 0.01)
+    cmd, st = loop.step(0.01, state=state)
+    assert st[0].level == Level.ERROR and loop.mode.value == 'hold'
+    assert f'invalid joint state: joint_states.{what}[' in st[0].message and 'is not finite' in st[0].message
+    assert np.isfinite(cmd.effort).all()
+    cmd, st = loop.step(0.015, state=StateInput(q, np.zeros(4), 0.015))
+    assert st[0].level == Level.OK
+
+
+def test_lazy_status_values_keep_their_cycles_figures():
+    robot, loop, q = _tracking_loop()
+    _, st1 = loop.step(0.010, state=StateInput(q, np.zeros(4), 0.008, stamp_s=0.007))
+    _, st2 = loop.step(0.020, state=StateInput(q, np.zeros(4), 0.011, stamp_s=0.010))
+    assert st1[0].values['state_age_s'] == '0.002' and st2[0].values['state_age_s'] == '0.009'
+    assert st1[0].values['prediction_s'] != st2[0].values['prediction_s']
+    assert dict(st1[0].values)['mode'] == 'track'
+    assert st1[0].message == 'tracking with computed_torque'
