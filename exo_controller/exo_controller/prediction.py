@@ -145,9 +145,10 @@ class StatePredictor:
         v_arr = np.array(v, dtype=float)
         friction = self._friction
         if friction:    # viscous (implicit) and sticking Coulomb friction, as the arm has
-            m_eff = self._effective_inertia(q_arr)
-            visc = [1.0 / (1.0 + h * b / m) for b, m in zip(self._viscous, m_eff)]
-            dv_coulomb = [h * c / m for c, m in zip(self._coulomb, m_eff)]
+            visc, dv_coulomb = [], []
+            for b, c, m in zip(self._viscous, self._coulomb, self._effective_inertia(q_arr)):
+                visc.append(1.0 / (1.0 + h * b / m))
+                dv_coulomb.append(h * c / m)
         bias_list = None if bias is None else bias.tolist()
         q_list, v_list = q_arr.tolist(), v_arr.tolist()
         model, data, lower, upper = self.model, self.data, self._lower, self._upper
@@ -173,7 +174,6 @@ class StatePredictor:
                 elif q_i > upper[i]:
                     q_i, v_i = upper[i], (v_i if v_i < 0.0 else 0.0)
                 q_list[i], v_list[i] = q_i, v_i
-            q_arr[:] = q_list
-            v_arr[:] = v_list
+            q_arr, v_arr = np.array(q_list), np.array(v_list)
             t += h
         return q_arr, v_arr
