@@ -58,11 +58,12 @@ class ComputedTorque:
 
     def step(self, t: float, q, v, q_d, v_d=None, a_d=None) -> np.ndarray:
         """Joint torque (n,) [N m] (paper 002, Eq. 11, plus the optional integral)."""
-        if np.any(self.ki):
+        if any(self.ki.tolist()):
             if self._last_t is not None and t > self._last_t:
                 e = np.asarray(q, dtype=float) - np.asarray(q_d, dtype=float)
                 lim = self.integral_limit_rad_s
-                self.integral = np.clip(self.integral + e * (t - self._last_t), -lim, lim)
+                self.integral = np.minimum(np.maximum(self.integral + e * (t - self._last_t), -lim),
+                                           lim)
             self._last_t = t
         a_cmd = self.commanded_acceleration(q, v, q_d, v_d, a_d)
         return self.robot.inverse_dynamics(np.asarray(q, dtype=float),

@@ -14,6 +14,8 @@ trajectory is a set point. Sampling is O(log N) (binary search) with coefficient
 """
 from __future__ import annotations
 
+import bisect
+import math
 from dataclasses import dataclass
 from typing import Optional, Sequence
 
@@ -22,6 +24,10 @@ import numpy as np
 from .errors import ControllerInputError
 
 __all__ = ['ReferenceSample', 'JointTrajectoryReference']
+
+_POWERS = np.arange(6)                        # u^0 .. u^5
+_DQ_FACTORS = np.arange(1, 6)                 # d/du of u^1 .. u^5
+_DDQ_FACTORS = np.array([2.0, 6.0, 12.0, 20.0])   # d2/du2 of u^2 .. u^5
 
 
 @dataclass(frozen=True)
@@ -77,6 +83,7 @@ class JointTrajectoryReference:
         self.velocities = vel
         self.accelerations = acc if self.order == 'quintic' else None
         self._coef = self._build()
+        self._times = times.tolist()
 
     @classmethod
     def from_arrays(cls, arrays) -> 'JointTrajectoryReference':
@@ -122,21 +129,22 @@ class JointTrajectoryReference:
 
     def sample(self, t_s: float) -> ReferenceSample:
         """q, v, a at time `t_s` (same time base as `times_s`)."""
-        t = self.times_s
-        if not np.isfinite(t_s):
+        if not math.isfinite(t_s):
             raise ControllerInputError(f't_s={t_s} is not finite')
-        zero = np.zeros(self.n)
+        t = self._times
         if t_s < t[0]:
-            return ReferenceSample(self.positions[0].copy(), zero, zero.copy(), False)
+            return ReferenceSample(self.positions[0].copy(), np.zeros(self.n), np.zeros(self.n),
+                                   False)
         if t_s >= t[-1]:
-            return ReferenceSample(self.positions[-1].copy(), zero, zero.copy(), True)
-        k = int(np.searchsorted(t, t_s, side='right')) - 1
+            return ReferenceSample(self.positions[-1].copy(), np.zeros(self.n), np.zeros(self.n),
+                                   True)
+        k = bisect.bisect_right(t, t_s) - 1
         u = t_s - t[k]
         c = self._coef[k]
-        powers = u ** np.arange(6)
+        powers = u ** _POWERS
         q = powers @ c
-        v = (np.arange(1, 6) * powers[:5]) @ c[1:]
-        a = (np.array([2.0, 6.0, 12.0, 20.0]) * powers[:4]) @ c[2:]
+        v = (_DQ_FACTORS * powers[:5]) @ c[1:]
+        a = (_DDQ_FACTORS * powers[:4]) @ c[2:]
         return ReferenceSample(q, v, a, False)
 
     def sample_many(self, times_s) -> tuple:

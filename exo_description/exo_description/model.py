@@ -15,6 +15,7 @@ so end_point + end_point_jacobian + cable_lengths + cable_jacobian at one q cost
 from __future__ import annotations
 
 import functools
+import math
 import threading
 from dataclasses import dataclass
 from pathlib import Path
@@ -231,8 +232,9 @@ class Robot:
             raise ModelError(f'{field}: not a numeric vector ({err})') from err
         if arr.shape != (size,):
             raise ModelError(f'{field}: {arr.shape=} but {self.name} needs ({size},)')
-        if not np.isfinite(arr).all():
-            raise ModelError(f'{field}: not finite: {arr.tolist()}')
+        values = arr.tolist()
+        if not all(map(math.isfinite, values)):      # np.isfinite(arr).all() costs ten times more
+            raise ModelError(f'{field}: not finite: {values}')
         return arr
 
     def within_limits(self, q: Any, tol: float = 0.0) -> bool:
