@@ -662,11 +662,12 @@ class JointControlLoop:
                 self.vsd.reset(q, v, tau if self._last_output is None else self._last_output)
             tau = self.vsd.step(tau, q, v, dt)
         tau, clamped = clamp_effort(tau, self.robot.effort_limit)
-        self._clamped = any(clamped.tolist())
+        clamped = clamped.tolist()
+        self._clamped = any(clamped)
         if self._clamped:
             level = max(level, Level.WARN)
             problems.append('effort clamped to the URDF limits on '
-                            f'{[self.names[i] for i in np.flatnonzero(clamped)]}')
+                            f'{[name for name, c in zip(self.names, clamped) if c]}')
         out = tau if smoothed else self.htf.step(tau)
         self._last_output = out
         if self.predictor is not None:

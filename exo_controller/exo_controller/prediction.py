@@ -93,7 +93,7 @@ class StatePredictor:
         _, v_pred = self._integrate(last[0], last[1], last[2], dt, command_delay_s)
         alpha = dt / (dt + self.bias_time_constant_s)
         limit = self.max_bias_rad_s2
-        # per joint, clip(bias + alpha (residual - bias), -limit, limit), residual = (v - v_pred) / dt
+        # per joint: clip(bias + alpha (residual - bias), +-limit), residual = (v - v_pred) / dt
         self.bias = np.array([min(max(b + alpha * ((v_i - p_i) / dt - b), -limit), limit)
                               for b, v_i, p_i in zip(self.bias.tolist(), self._last[1].tolist(),
                                                      v_pred.tolist())])

@@ -164,6 +164,8 @@ class Vsdh:
                         else check_vector(posture, n, 'posture'))
         self.model = robot.model
         self.data = robot.model.createData()
+        self._below_diagonal = np.tri(n, k=-1, dtype=bool)
+        self._on_or_below_diagonal = np.tri(n, dtype=bool)
         self.frame_id = robot.end_frame_id
         self.x_d: Optional[np.ndarray] = None
         self.plane: Optional[PlaneConstraint] = None
@@ -269,8 +271,10 @@ class Vsdh:
         return np.eye(mass.shape[0]) - jac.T @ (lam @ minv_jt.T)
 
     def _mass(self, q) -> np.ndarray:
-        mass = pin.crba(self.model, self.data, q)
-        return np.triu(mass) + np.triu(mass, 1).T
+        mass = pin.crba(self.model, self.data, q)      # the upper triangle only
+        # np.triu(mass) + np.triu(mass, 1).T, with the masks built once
+        return (np.where(self._below_diagonal, 0.0, mass)
+                + np.where(self._on_or_below_diagonal, 0.0, mass).T)
 
     def _constraint_force(self, q, v, tau0, j_phi, phi, phi_drift, mass=None) -> float:
         """lambda such that phi_ddot = -2 zeta w phi_dot - w^2 phi under tau0 - lambda J_phi^T."""

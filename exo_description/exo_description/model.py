@@ -212,6 +212,9 @@ class Robot:
         self._kin = self.model.createData()
         self._dyn = self.model.createData()
         self._kin_key: Optional[bytes] = None
+        # np.triu(m) + np.triu(m, 1).T without building the masks each call
+        self._below_diagonal = np.tri(self.nq, k=-1, dtype=bool)
+        self._on_or_below_diagonal = np.tri(self.nq, dtype=bool)
         self._frames_done: set = set()
         self.cable_geometry = cable_geometry
         self._setup_cables()
@@ -341,8 +344,9 @@ class Robot:
     def mass_matrix(self, q: Any) -> np.ndarray:
         """M(q) (n, n) [kg m^2], symmetric positive definite."""
         q = self.check_q(q)
-        m = pin.crba(self.model, self._dyn, q)
-        return np.triu(m) + np.triu(m, 1).T
+        m = pin.crba(self.model, self._dyn, q)      # the upper triangle only
+        return (np.where(self._below_diagonal, 0.0, m)
+                + np.where(self._on_or_below_diagonal, 0.0, m).T)
 
     @_locked
     def nonlinear_effects(self, q: Any, v: Any) -> np.ndarray:

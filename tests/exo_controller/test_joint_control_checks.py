@@ -5,14 +5,16 @@ import pytest
 
 from exo_description import load_robot
 from exo_controller.errors import ControllerInputError
-from exo_controller.joint_control import JointControlLoop, LoopParams, StateInput, TrajectoryInput, _checked
+from exo_controller.joint_control import (JointControlLoop, LoopParams, StateInput, TrajectoryInput,
+                                          _checked)
 from exo_controller.reference import JointTrajectoryReference
 from exo_controller.safety import check_vector
 from exo_msgs_py.conversions import Level
 
 
-@pytest.mark.parametrize('values', [[0.1, np.nan, 0.0, 0.2], [np.inf, 0, 0, 0], [0.0, 0.0, 0.0, -np.inf],
-                                    [0.1, 0.2, 0.3], [[0.1, 0.2, 0.3, 0.4]], 1.0])
+@pytest.mark.parametrize('values', [[0.1, np.nan, 0.0, 0.2], [np.inf, 0, 0, 0],
+                                    [0.0, 0.0, 0.0, -np.inf], [0.1, 0.2, 0.3],
+                                    [[0.1, 0.2, 0.3, 0.4]], 1.0])
 def test_an_invalid_vector_gets_check_vectors_error(values):
     with pytest.raises(ControllerInputError) as expected:
         check_vector(values, 4, 'joint_states.position')
@@ -34,18 +36,21 @@ def _tracking_loop():
     loop = JointControlLoop(robot, LoopParams(law='computed_torque'))
     q = (robot.lower + robot.upper) / 2
     loop.set_state(StateInput(q, np.zeros(4), 0.0))
-    loop.set_reference(TrajectoryInput(JointTrajectoryReference([0.0, 2.0], [q, q + 0.1]), 0.0, 0.0))
+    traj = JointTrajectoryReference([0.0, 2.0], [q, q + 0.1])
+    loop.set_reference(TrajectoryInput(traj, 0.0, 0.0))
     loop.step(0.005)
     return robot, loop, q
 
 
-@pytest.mark.parametrize('bad, what', [([np.nan, 0, 0, 0], 'position'), ([0, 0, np.inf, 0], 'velocity')])
+@pytest.mark.parametrize('bad, what', [([np.nan, 0, 0, 0], 'position'),
+                                       ([0, 0, np.inf, 0], 'velocity')])
 def test_a_non_finite_state_still_holds_with_an_error(bad, what):
     robot, loop, q = _tracking_loop()
     state = StateInput(bad, np.zeros(4), 0.01) if what == 'position' else StateInput(q, bad, 0.01)
     cmd, st = loop.step(0.01, state=state)
     assert st[0].level == Level.ERROR and loop.mode.value == 'hold'
-    assert f'invalid joint state: joint_states.{what}[' in st[0].message and 'is not finite' in st[0].message
+    assert f'invalid joint state: joint_states.{what}[' in st[0].message
+    assert 'is not finite' in st[0].message
     assert np.isfinite(cmd.effort).all()
     cmd, st = loop.step(0.015, state=StateInput(q, np.zeros(4), 0.015))
     assert st[0].level == Level.OK

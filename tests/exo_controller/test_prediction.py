@@ -1,4 +1,4 @@
-"""StatePredictor: the per-joint float integration is the vector semi-implicit Euler, bit for bit."""
+"""StatePredictor: its per-joint float integration is the vector semi-implicit Euler, bitwise."""
 import math
 
 import numpy as np
