@@ -19,7 +19,8 @@ Second table, the loop's cost over its law (issue 15): rehab4 with its default c
 and pd_gravity: one `JointControlLoop.step` (state input, prediction, timing window, law, clamp,
 HTF, diagnostics) against the loop's own law object alone on the same states, timed
 alternately; a state 3 ms old each cycle, a 5 ms command delay. Target: the per-cycle overhead
-(loop - law) at most 1.5x the law's median.
+(loop - law) at most 1.5x the law's median; the overhead is also printed in microseconds, since
+a cheaper law raises the ratio for the same loop.
 
 Usage: python benchmarks/bench_controllers.py [--calls 300] [--soak]   (--soak: 3000 calls)
 """
@@ -386,14 +387,15 @@ def main() -> None:
     print(f'\nloop cost over its law: rehab4 default config (200 Hz, delay compensation on), '
           f'{calls} alternating calls, median / p99 [us]')
     print(f'{"law":16s} {"law alone":>18s} {"loop step":>18s} {"loop/law":>9s} '
-          f'{"overhead/law":>13s}  target')
+          f'{"overhead/law":>13s}  target{"":16s}{"overhead [us]":>14s}')
     for law in ('computed_torque', 'vsdh', 'pd_gravity'):
         law_med, loop_med, law_p99, loop_p99 = bench_loop_overhead(law, calls)
         over = (loop_med - law_med) / law_med
         result = 'PASS' if over <= OVERHEAD_TARGET else 'FAIL'
         failed += result == 'FAIL'
         print(f'{law:16s} {law_med:8.1f} / {law_p99:7.1f} {loop_med:8.1f} / {loop_p99:7.1f} '
-              f'{loop_med / law_med:8.2f}x {over:12.2f}x  <= {OVERHEAD_TARGET}x {result}')
+              f'{loop_med / law_med:8.2f}x {over:12.2f}x  <= {OVERHEAD_TARGET}x {result:4s}'
+              f'{loop_med - law_med:16.1f}')
     print(f'bench_controllers: {failed} row(s) FAIL their target')
 
 
