@@ -141,8 +141,8 @@ class StatePredictor:
         """
         n_steps = max(1, int(math.ceil(horizon / self.step_s - 1e-9)))
         h = horizon / n_steps
-        q_arr = np.array(q, dtype=float)
-        v_arr = np.array(v, dtype=float)
+        q_arr = np.asarray(q, dtype=float)      # only read: every step makes new arrays
+        v_arr = np.asarray(v, dtype=float)
         friction = self._friction
         if friction:    # viscous (implicit) and sticking Coulomb friction, as the arm has
             visc, dv_coulomb = [], []
