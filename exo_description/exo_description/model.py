@@ -15,6 +15,7 @@ so end_point + end_point_jacobian + cable_lengths + cable_jacobian at one q cost
 from __future__ import annotations
 
 import functools
+import math
 import threading
 from dataclasses import dataclass
 from pathlib import Path
@@ -211,6 +212,9 @@ class Robot:
         self._kin = self.model.createData()
         self._dyn = self.model.createData()
         self._kin_key: Optional[bytes] = None
+        # np.triu(m) + np.triu(m, 1).T without building the masks each call
+        self._below_diagonal = np.tri(self.nq, k=-1, dtype=bool)
+        self._on_or_below_diagonal = np.tri(self.nq, dtype=bool)
         self._frames_done: set = set()
         self.cable_geometry = cable_geometry
         self._setup_cables()
@@ -231,8 +235,9 @@ class Robot:
             raise ModelError(f'{field}: not a numeric vector ({err})') from err
         if arr.shape != (size,):
             raise ModelError(f'{field}: {arr.shape=} but {self.name} needs ({size},)')
-        if not np.isfinite(arr).all():
-            raise ModelError(f'{field}: not finite: {arr.tolist()}')
+        values = arr.tolist()
+        if not all(map(math.isfinite, values)):      # np.isfinite(arr).all() costs ten times more
+            raise ModelError(f'{field}: not finite: {values}')
         return arr
 
     def within_limits(self, q: Any, tol: float = 0.0) -> bool:
@@ -339,8 +344,9 @@ class Robot:
     def mass_matrix(self, q: Any) -> np.ndarray:
         """M(q) (n, n) [kg m^2], symmetric positive definite."""
         q = self.check_q(q)
-        m = pin.crba(self.model, self._dyn, q)
-        return np.triu(m) + np.triu(m, 1).T
+        m = pin.crba(self.model, self._dyn, q)      # the upper triangle only
+        return (np.where(self._below_diagonal, 0.0, m)
+                + np.where(self._on_or_below_diagonal, 0.0, m).T)
 
     @_locked
     def nonlinear_effects(self, q: Any, v: Any) -> np.ndarray:
