@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import itertools
 from functools import lru_cache
-from typing import Tuple
+from typing import Optional, Tuple
 
 import numpy as np
 from scipy.linalg import lapack
@@ -31,7 +31,7 @@ from .errors import ControllerInputError
 from .safety import check_vector
 
 __all__ = ['TensionFeasibility', 'MarginSolution', 'max_margin', 'max_margin_batch',
-           'nullspace_split', 'check_bounds']
+           'nullspace_split', 'nullspace_split_2d', 'check_bounds']
 
 _RANK_RTOL = 1e-9        # singular values below this times the largest count as zero
 _CONSISTENT_TOL = 1e-9   # [N m] largest residual of A T_bar = B that still counts as consistent
@@ -69,6 +69,26 @@ def nullspace_split(jacobian: np.ndarray, tau: np.ndarray):
     t_bar = vt[:rank].T @ ((u[:, :rank].T @ tau) / sv[:rank])
     residual = float(abs(jacobian @ t_bar - tau).max()) if tau.size else 0.0
     return t_bar, vt[rank:].T, residual
+
+
+def nullspace_split_2d(jacobian: np.ndarray, tau: np.ndarray) -> Optional[tuple]:
+    """`nullspace_split` for a full-rank (n, n + 2) A as plain-float lists (t_bar, n0, n1), n0
+    and n1 the two basis vectors, without the residual; None unless A has that shape and rank.
+
+    One LAPACK SVD and the same rank rule; lists because the 2-D allocators use these few
+    dozen numbers one by one, where every numpy call on them costs about 1 us.
+    """
+    n, m = jacobian.shape
+    if m != n + 2 or n == 0:
+        return None
+    u, sv, vt, info = lapack.dgesdd(jacobian, full_matrices=1)
+    if info != 0:
+        return None
+    s = sv.tolist()
+    if not s[-1] > _RANK_RTOL * max(s[0], 1e-300):
+        return None
+    v = vt.tolist()
+    return (((tau @ u) / sv) @ vt[:n]).tolist(), v[n], v[n + 1]
 
 
 class MarginSolution:

@@ -20,15 +20,19 @@ tests.
 from __future__ import annotations
 
 from functools import lru_cache
+from operator import mul
 from typing import Optional
 
 import numpy as np
 
-__all__ = ['feasible_tol', 'min_norm_2d', 'min_norm_2d_enumerated', 'min_sum_2d',
-           'vertices_2d']
+__all__ = ['feasible_tol', 'min_norm_2d', 'min_norm_2d_enumerated', 'min_norm_2d_lists',
+           'min_sum_2d', 'min_sum_2d_lists', 'vertices_2d']
 
 _PARALLEL = 1e-12      # |det| of two line normals (unit-bounded rows of N) below this: parallel
 _REL_TOL = 1e-10       # bound tolerance relative to max(1 N, |t_max|)
+_TIE_REL = 1e-9        # min_sum: a vertex within this (relative) of the best total ties with it
+_TIE_N = 1e-9          # [N] min_sum: candidates closer than this are the same vertex
+_INF = float('inf')
 
 
 def feasible_tol(t_max: np.ndarray) -> float:
@@ -85,11 +89,21 @@ def _inside(tensions: np.ndarray, t_min: np.ndarray, t_max: np.ndarray, tol: flo
 def min_norm_2d(t_p: np.ndarray, null_basis: np.ndarray, t_min: np.ndarray, t_max: np.ndarray,
                 tol: float) -> Optional[np.ndarray]:
     """argmin ||T||^2 over T = t_p + N a within the bounds, N (m, 2) orthonormal; None if empty."""
-    a_u = -(null_basis.T @ t_p)
-    t_u = t_p + null_basis @ a_u
-    if (t_u >= t_min - tol).all() and (t_u <= t_max + tol).all():
-        return t_u
-    return _nearest_on_violated_lines(t_u, null_basis, t_min, t_max, tol)
+    t = min_norm_2d_lists(t_p.tolist(), null_basis[:, 0].tolist(), null_basis[:, 1].tolist(),
+                          t_min.tolist(), t_max.tolist(), tol)
+    return None if t is None else np.array(t)
+
+
+def min_norm_2d_lists(t_p: list, n0: list, n1: list, t_min: list, t_max: list,
+                      tol: float) -> Optional[list]:
+    """`min_norm_2d` on plain-float lists (N = [n0 n1]), the allocator's form: no numpy call."""
+    a0 = -sum(map(mul, n0, t_p))
+    a1 = -sum(map(mul, n1, t_p))
+    t_u = [t + x * a0 + y * a1 for t, x, y in zip(t_p, n0, n1)]
+    for t, lo, hi in zip(t_u, t_min, t_max):
+        if not lo - tol <= t <= hi + tol:
+            return _nearest_on_violated_lines(t_u, n0, n1, t_min, t_max, tol)
+    return t_u
 
 
 def min_norm_2d_enumerated(t_p: np.ndarray, null_basis: np.ndarray, t_min: np.ndarray,
@@ -119,8 +133,8 @@ def min_norm_2d_enumerated(t_p: np.ndarray, null_basis: np.ndarray, t_min: np.nd
     return tensions[:, int(np.argmin(cost))]
 
 
-def _nearest_on_violated_lines(t_u: np.ndarray, null_basis: np.ndarray, t_min: np.ndarray,
-                               t_max: np.ndarray, tol: float) -> Optional[np.ndarray]:
+def _nearest_on_violated_lines(tu: list, n0: list, n1: list, lo: list, hi: list,
+                               tol: float) -> Optional[list]:
     """The min-norm optimum when t_u is outside: the nearest point to a_u on the admissible
     segment of the line of each bound t_u violates; None when no such segment exists (empty).
 
@@ -129,10 +143,8 @@ def _nearest_on_violated_lines(t_u: np.ndarray, null_basis: np.ndarray, t_min: n
     point of that bound's admissible segment is then the optimum. Plain floats: for 6 cables a
     few microseconds, against the full enumeration's few dozen numpy calls.
     """
-    n0, n1 = null_basis[:, 0].tolist(), null_basis[:, 1].tolist()
-    tu, lo, hi = t_u.tolist(), t_min.tolist(), t_max.tolist()
     m = len(tu)
-    best, best_cost = None, float('inf')
+    best, best_cost = None, _INF
     for i in range(m):
         if tu[i] < lo[i] - tol:
             bound = lo[i]
@@ -146,40 +158,57 @@ def _nearest_on_violated_lines(t_u: np.ndarray, null_basis: np.ndarray, t_min: n
             continue
         step = (bound - tu[i]) / norm2
         d0, d1 = a0 * step, a1 * step        # a_u to its projection on line i, in a
-        # along line i: T(s) = T_p + s D, D = N (-a1, a0); admissible s in [s_lo, s_hi],
-        # exact (the vertices) and widened by tol (whether the segment exists)
-        s_lo = w_lo = -float('inf')
-        s_hi = w_hi = float('inf')
-        t_p, slope = [], []
-        for j in range(m):
-            tj = tu[j] + n0[j] * d0 + n1[j] * d1
-            dj = a0 * n1[j] - a1 * n0[j]
-            t_p.append(tj)
-            slope.append(dj)
-            if j == i:
-                continue
-            if abs(dj) <= _PARALLEL:
-                if not lo[j] - tol <= tj <= hi[j] + tol:
-                    w_lo, w_hi = 1.0, 0.0
-                    break
-                continue
-            inv = 1.0 / dj
-            first, second = (lo[j] - tj) * inv, (hi[j] - tj) * inv
-            widen = abs(tol * inv)
-            if dj < 0.0:
-                first, second = second, first
-            s_lo, s_hi = max(s_lo, first), min(s_hi, second)
-            w_lo, w_hi = max(w_lo, first - widen), min(w_hi, second + widen)
-        if w_lo > w_hi:
+        seg = _segment(i, tu, d0, d1, n0, n1, lo, hi, tol)
+        if seg is None:
             continue
-        if s_lo > s_hi:
-            s_lo, s_hi = w_lo, w_hi
+        t_p, slope, s_lo, s_hi = seg
         s_opt = min(max(0.0, s_lo), s_hi)
         cost = d0 * d0 + d1 * d1 + s_opt * s_opt * norm2
         if cost < best_cost:
             best_cost = cost
             best = [tj + s_opt * dj for tj, dj in zip(t_p, slope)]
-    return None if best is None else np.array(best)
+    return best
+
+
+def _segment(i: int, origin: list, d0: float, d1: float, n0: list, n1: list, lo: list,
+             hi: list, tol: float) -> Optional[tuple]:
+    """The admissible part of bound line i through a = (d0, d1): along it T(s) = base + s slope
+    (slope = N (-n1_i, n0_i)), s in [s_lo, s_hi] (exact: the vertices; when that is empty but
+    the bounds widened by tol are not, the widened interval); None when even that is empty."""
+    a0, a1 = n0[i], n1[i]
+    s_lo = w_lo = -_INF
+    s_hi = w_hi = _INF
+    base, slope = [], []
+    for j in range(len(origin)):
+        tj = origin[j] + n0[j] * d0 + n1[j] * d1
+        dj = a0 * n1[j] - a1 * n0[j]
+        base.append(tj)
+        slope.append(dj)
+        if j == i:
+            continue
+        if -_PARALLEL <= dj <= _PARALLEL:
+            if not lo[j] - tol <= tj <= hi[j] + tol:
+                return None
+            continue
+        inv = 1.0 / dj
+        if dj > 0.0:
+            first, second, widen = (lo[j] - tj) * inv, (hi[j] - tj) * inv, tol * inv
+        else:
+            first, second, widen = (hi[j] - tj) * inv, (lo[j] - tj) * inv, -tol * inv
+        if first > s_lo:
+            s_lo = first
+        if second < s_hi:
+            s_hi = second
+        if first - widen > w_lo:
+            w_lo = first - widen
+        if second + widen < w_hi:
+            w_hi = second + widen
+        if w_lo > w_hi:
+            return None
+    if s_lo > s_hi:
+        s_lo, s_hi = w_lo, w_hi
+    return base, slope, s_lo, s_hi
+
 
 
 def min_sum_2d(t_p: np.ndarray, null_basis: np.ndarray, t_min: np.ndarray, t_max: np.ndarray,
@@ -190,3 +219,53 @@ def min_sum_2d(t_p: np.ndarray, null_basis: np.ndarray, t_min: np.ndarray, t_max
     if cand.shape[1] == 0:
         return None
     return cand[:, np.argmin(cand.sum(axis=0))]
+
+
+
+def min_sum_2d_lists(t_p: list, n0: list, n1: list, t_min: list, t_max: list,
+                     tol: float):
+    """`min_sum_2d` on plain-float lists (N = [n0 n1]): an optimal vertex, None if the polygon
+    is empty, or 'tie' when two distinct vertices are optimal (the caller then runs
+    `min_sum_2d`, whose enumeration order decides, so the same vertex is sent).
+
+    Exact: with c = N^T 1, at an optimum c + sum lambda_k g_k = 0 over active bounds with
+    outward normals g_k and lambda >= 0, so some active bound has g_k . c < 0. On each of those
+    m lines (one bound per cable) the admissible segment's endpoint downhill in c is a
+    candidate; the best candidate is the optimum. Plain floats, as `_nearest_on_violated_lines`.
+    """
+    m = len(t_p)
+    c0, c1 = sum(n0), sum(n1)
+    cands = []
+    for i in range(m):
+        a0, a1 = n0[i], n1[i]
+        norm2 = a0 * a0 + a1 * a1
+        if norm2 <= _PARALLEL:
+            continue
+        along = a0 * c1 - a1 * c0            # c . (-a1, a0): the objective's slope along line i
+        toward = a0 * c0 + a1 * c1           # n_i . c: the upper bound faces c when negative
+        bound = t_max[i] if toward < 0.0 else t_min[i]
+        step = (bound - t_p[i]) / norm2
+        p0, p1 = a0 * step, a1 * step        # the foot of the origin on line i, in a
+        seg = _segment(i, t_p, p0, p1, n0, n1, t_min, t_max, tol)
+        if seg is None:
+            continue
+        base, slope, s_lo, s_hi = seg
+        if s_lo == -_INF or s_hi == _INF:
+            return 'tie'
+        if abs(along) <= _PARALLEL * (abs(c0) + abs(c1)):
+            ends = (s_lo, s_hi)                       # an edge level in c: both ends tie
+        else:
+            ends = (s_lo if along > 0.0 else s_hi,)
+        for s in ends:
+            t = [b + s * d for b, d in zip(base, slope)]
+            cands.append((sum(t), t))
+    if not cands:
+        return None
+    best_cost, best = min(cands, key=lambda ct: ct[0])
+    gap = _TIE_REL * max(1.0, abs(best_cost))
+    for cost, t in cands:
+        if (cost - best_cost <= gap and t is not best
+                and max([abs(x - y) for x, y in zip(t, best)]) > _TIE_N):
+            return 'tie'
+    return best
+

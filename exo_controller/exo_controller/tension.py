@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import enum
 import time
+from math import isfinite
 from dataclasses import dataclass, replace
 from operator import mul
 from typing import Optional
@@ -53,8 +54,9 @@ import scipy.sparse as sp
 from scipy.optimize import linprog
 
 from .errors import ControllerInputError
-from .feasibility import check_bounds, nullspace_split
-from .polygon_qp import feasible_tol, min_norm_2d, min_sum_2d
+from .feasibility import check_bounds, nullspace_split, nullspace_split_2d
+from .polygon_qp import (feasible_tol, min_norm_2d, min_norm_2d_lists, min_sum_2d,
+                         min_sum_2d_lists)
 from .safety import check_vector
 
 __all__ = ['AllocationMethod', 'AllocationResult', 'TensionSolver', 'TensionAllocator',
@@ -119,6 +121,9 @@ class TensionSolver:
         self.residual_tol_nm = float(residual_tol_nm)
         self.exact_2d = bool(exact_2d)
         self._bound_tol = feasible_tol(self.t_max)
+        self._lo, self._hi = self.t_min.tolist(), self.t_max.tolist()
+        self._polygon = self.exact_2d and n_cables == n_joints + 2 and self.method in (
+            AllocationMethod.MIN_NORM, AllocationMethod.MIN_SUM)
         self._setup_osqp()
         self._clarabel_settings = clarabel.DefaultSettings()
         self._clarabel_settings.verbose = False
@@ -157,7 +162,19 @@ class TensionSolver:
         """Tensions for `tau` [N m] through `jacobian` (n, m); see the module docstring. With
         `defer_nearest`, None where the answer would be `nearest(jacobian, tau)` (not computed)."""
         start = time.perf_counter()
-        jac, tau = self._check(jacobian, tau)
+        if self._polygon:
+            jac, tau, rows, tau_list = self._check_lists(jacobian, tau)
+            split = nullspace_split_2d(jac, tau)
+            if split is not None:
+                tensions, status = self._polygon_2d(split)
+                if tensions is not None:
+                    result = self._result_lists(rows, tau_list, tensions, status, start)
+                    if result is not None:
+                        return result
+                elif status is None:
+                    return self._solve_nearest(jac, tau, start, defer_nearest)
+        else:
+            jac, tau = self._check(jacobian, tau)
         self._deferring = defer_nearest
         try:
             if self.method is AllocationMethod.MIN_NORM:
@@ -172,6 +189,25 @@ class TensionSolver:
             self._deferring = False
         if tensions is None:
             return None
+        return self._result(jac, tau, tensions, feasible, status, start)
+
+    def _polygon_2d(self, split):
+        """min_norm / min_sum on the plain-float split: (T list, status) when solved, (None,
+        None) when the polygon is empty (the nearest tensions), (None, 'general') for a min_sum
+        tie (`_min_sum` then decides as before)."""
+        t_bar, n0, n1 = split
+        if self.method is AllocationMethod.MIN_NORM:
+            t = min_norm_2d_lists(t_bar, n0, n1, self._lo, self._hi, self._bound_tol)
+            return (None, None) if t is None else (t, 'polygon min_norm')
+        t = min_sum_2d_lists(t_bar, n0, n1, self._lo, self._hi, self._bound_tol)
+        if t is None:
+            return None, None
+        return (None, 'general') if isinstance(t, str) else (t, 'polygon min_sum')
+
+    def _solve_nearest(self, jac, tau, start, defer_nearest):
+        if defer_nearest:
+            return None
+        tensions, feasible, status = self._nearest(jac, tau)
         return self._result(jac, tau, tensions, feasible, status, start)
 
     def nearest(self, jacobian, tau) -> AllocationResult:
@@ -402,6 +438,45 @@ class TensionSolver:
         if not np.isfinite(tau_arr).all():
             raise ControllerInputError(f'tau={tau_arr} is not finite')
         return jac, tau_arr
+
+    def _check_lists(self, jacobian, tau):
+        """`_check`, also returning A and tau as lists; the finiteness test on their sum (inf
+        or nan in any entry makes it non-finite), `_check`'s own when that fails."""
+        jac = np.asarray(jacobian, dtype=float)
+        tau_arr = np.asarray(tau, dtype=float)
+        if jac.shape != (self.n_joints, self.n_cables) or tau_arr.shape != (self.n_joints,):
+            self._check(jac, tau_arr)
+        rows, tau_list = jac.tolist(), tau_arr.tolist()
+        if not isfinite(sum(map(sum, rows)) + sum(tau_list)):
+            self._check(jac, tau_arr)
+        return jac, tau_arr, rows, tau_list
+
+    def _result_lists(self, rows, tau_list, tensions, status, start):
+        """`_result` for a polygon solution given as plain floats; None when its residual is
+        above half the tolerance (then A T_bar = tau may not hold: the general path decides,
+        as it did before the residual of T_bar was left out of the split)."""
+        lo, hi = self._lo, self._hi
+        t = []
+        margin = float('inf')
+        for x, low, high in zip(tensions, lo, hi):
+            if x < low:
+                x = low
+            elif x > high:
+                x = high
+            t.append(x)
+            gap = x - low if x - low < high - x else high - x
+            if gap < margin:
+                margin = gap
+        if not isfinite(margin):
+            return None
+        residual = max([abs(sum(map(mul, row, t)) - b) for row, b in zip(rows, tau_list)])
+        if not residual <= 0.5 * self.residual_tol_nm:
+            return None
+        arr = np.array(t)
+        arr.setflags(write=False)
+        return AllocationResult(tensions_n=arr, feasible=True, residual_nm=residual,
+                                margin_n=margin, method=self.method.value,
+                                solve_time_s=time.perf_counter() - start, status=status)
 
     def _result(self, jac, tau, tensions, feasible, status, start) -> AllocationResult:
         t = np.clip(np.asarray(tensions, dtype=float), self.t_min, self.t_max)
