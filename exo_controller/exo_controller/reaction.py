@@ -152,6 +152,10 @@ class ReactionModel:
         self._pt_local = np.array(local, dtype=float).reshape(-1, 3)
         self._pt_groups = [(int(j), np.flatnonzero(self._pt_joint == j))
                            for j in np.unique(self._pt_joint)]
+        # per joint: its points as a slice when they are consecutive, and their local positions
+        self._pt_blocks = [(j, slice(int(idx[0]), int(idx[-1]) + 1)
+                            if idx[-1] - idx[0] + 1 == idx.size else idx, self._pt_local[idx])
+                           for j, idx in self._pt_groups]
         self._f_cur = np.array(cur, dtype=np.intp)
         self._f_prev = np.array(prev, dtype=np.intp)
         self._f_next = np.array(nxt, dtype=np.intp)
@@ -163,6 +167,7 @@ class ReactionModel:
         for jid in (self.shoulder_id, self.elbow_id):
             carried = np.array([jid in self._supports[self._pt_joint[c]] for c in cur], float)
             self._f_sum[jid] = onehot * carried
+        self._f_sum_t = {jid: np.ascontiguousarray(v.T) for jid, v in self._f_sum.items()}
 
     # -- construction helpers --------------------------------------------------------------
     def _joint_id(self, name, default: int, field: str) -> int:
@@ -242,12 +247,17 @@ class ReactionModel:
         q = check_vector(q, self.model.nq, 'q')
         qd = check_vector(qd, self.model.nq, 'qd')
         qdd = check_vector(qdd, self.model.nq, 'qdd')
+        return self.reaction_map_checked(q, qd, qdd)
+
+    def reaction_map_checked(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> ReactionMap:
+        """`reaction_map` for (n,) float arrays already checked finite (`TensionAllocator`
+        checks them once per call)."""
         pin.forwardKinematics(self.model, self.data, q)
         pin.rnea(self.model, self.data, q, qd, qdd)
         points = np.empty_like(self._pt_local)
-        for j, idx in self._pt_groups:
+        for j, rows, local in self._pt_blocks:
             placement = self.data.oMi[j]
-            points[idx] = self._pt_local[idx] @ placement.rotation.T + placement.translation
+            points[rows] = local @ placement.rotation.T + placement.translation
         p = points[self._f_cur]
         force = _unit_rows(points[self._f_prev] - p) \
             + self._f_has_next * _unit_rows(points[self._f_next] - p, allow_zero=True)
@@ -255,11 +265,12 @@ class ReactionModel:
         gain = np.empty((4, 3, self.n_cables))
         for row, jid in ((0, self.shoulder_id), (2, self.elbow_id)):
             placement, f = self.data.oMi[jid], self.data.f[jid]
-            offset[row] = -(placement.rotation @ f.linear)
-            offset[row + 1] = -(placement.rotation @ f.angular)
-            select = self._f_sum[jid]
-            gain[row] = force.T @ select.T
-            gain[row + 1] = _cross_rows(p - placement.translation, force).T @ select.T
+            rotation = placement.rotation
+            offset[row] = -(rotation @ f.linear)
+            offset[row + 1] = -(rotation @ f.angular)
+            select_t = self._f_sum_t[jid]
+            gain[row] = force.T @ select_t
+            gain[row + 1] = _cross_rows(p - placement.translation, force).T @ select_t
         return ReactionMap(offset=offset, gain=gain, critical=self.critical.copy())
 
     def reactions(self, q, qd, qdd, tensions) -> JointReactions:
@@ -305,8 +316,13 @@ def _unit_rows(v: np.ndarray, allow_zero: bool = False) -> np.ndarray:
 
 def _cross_rows(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Row-wise u x v for (E, 3) arrays (np.cross costs more than the product for small E)."""
-    return np.stack([u[:, 1] * v[:, 2] - u[:, 2] * v[:, 1], u[:, 2] * v[:, 0] - u[:, 0] * v[:, 2],
-                     u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]], axis=1)
+    out = np.empty(u.shape)
+    u0, u1, u2 = u.T
+    v0, v1, v2 = v.T
+    out[:, 0] = u1 * v2 - u2 * v1
+    out[:, 1] = u2 * v0 - u0 * v2
+    out[:, 2] = u0 * v1 - u1 * v0
+    return out
 
 
 def _unit(v: np.ndarray) -> np.ndarray:

@@ -129,6 +129,7 @@ class TensionSolver:
         self._clarabel_settings.verbose = False
         self._clarabel_settings.presolve_enable = False   # keeps every row, so `update` applies
         self._socp = {}                                   # nullspace dimension -> workspace
+        self._socp_layout = {}                            # the same -> its A and b buffers
         m = n_cables
         eye = np.eye(m + 1)
         self._scale_a = np.vstack([np.zeros((n_joints, m + 1)), eye, -eye])
@@ -372,34 +373,48 @@ class TensionSolver:
         slope = np.einsum('kij,jd->kid', gain, null_basis) / critical[:, None, None]   # (k,3,d)
         m_cab, dim = self.n_cables, offset.shape[1]
         # Clarabel's form: min c.x s.t. b - A x in cones, x = (m, t); paper 002, Eq. 13
-        rows = 2 * m_cab + (dim + 1) * k
-        a_mat = np.zeros((rows, d + 1))
-        b_vec = np.empty(rows)
-        a_mat[:m_cab, :d] = null_basis
-        b_vec[:m_cab] = self.t_max - t_bar
-        a_mat[m_cab:2 * m_cab, :d] = -null_basis
-        b_vec[m_cab:2 * m_cab] = t_bar - self.t_min
-        heads = 2 * m_cab + (dim + 1) * np.arange(k)     # (t, w_j(m)) in the second-order cone
-        a_mat[heads, d] = -1.0
-        b_vec[heads] = 0.0
-        body = (heads[:, None] + 1 + np.arange(dim)).ravel()
-        a_mat[body, :d] = -slope.reshape(k * dim, d)
-        b_vec[body] = base.ravel()
-        x = self._socp_solve((d, k, dim), a_mat, b_vec)
+        a_cols, b_vec, a_body, b_body = self._socp_buffers(d, k, dim)
+        a_cols[:d, :m_cab] = null_basis.T
+        a_cols[:d, m_cab:2 * m_cab] = -null_basis.T
+        a_body[...] = -slope.transpose(2, 0, 1)
+        np.subtract(self.t_max, t_bar, out=b_vec[:m_cab])
+        np.subtract(t_bar, self.t_min, out=b_vec[m_cab:2 * m_cab])
+        b_body[...] = base
+        x = self._socp_solve((d, k, dim), a_cols, b_vec)
         if x is None:
             return self._nearest(jac, tau)
         m_opt = x[:d]
-        index = float(np.max(np.linalg.norm(base + slope @ m_opt, axis=1)))
+        w = base + slope @ m_opt
+        index = float(np.sqrt(np.add.reduce(w * w, axis=1)).max())    # np.linalg.norm's sum
         return t_bar + null_basis @ m_opt, True, f'safety max index={index:.6g}'
 
-    def _socp_solve(self, shape, a_mat, b_vec) -> Optional[np.ndarray]:
+    def _socp_buffers(self, d: int, k: int, dim: int):
+        """Eq. 13's constraint data for nullspace dimension d and k cones of dimension dim + 1,
+        kept per shape: A column by column (d + 1, rows), b (rows,), and views of their cone
+        bodies (d, k, dim) and (k, dim); the rows are t_max - T >= 0, T - t_min >= 0, then per
+        cone (t, w_k(m)); the head entries (-1 for t, 0 in b) are set once."""
+        buffers = self._socp_layout.get((d, k, dim))
+        if buffers is None:
+            first = 2 * self.n_cables
+            rows = first + (dim + 1) * k
+            a_cols = np.zeros((d + 1, rows))
+            a_cols[d, first::dim + 1] = -1.0
+            b_vec = np.zeros(rows)
+            a_body = a_cols[:d, first:].reshape(d, k, dim + 1)[:, :, 1:]
+            b_body = b_vec[first:].reshape(k, dim + 1)[:, 1:]
+            assert np.shares_memory(a_body, a_cols) and np.shares_memory(b_body, b_vec)
+            buffers = self._socp_layout[(d, k, dim)] = (a_cols, b_vec, a_body, b_body)
+        return buffers
+
+    def _socp_solve(self, shape, a_cols, b_vec) -> Optional[np.ndarray]:
         """Eq. 13's SOCP in a Clarabel workspace kept per shape (d, k, dim): the first call
-        builds it with every entry of A structural, later calls `update` A and b only."""
+        builds it with every entry of A structural, later calls `update` A and b only. a_cols
+        is A transposed (its CSC data in order)."""
         solver = self._socp.get(shape)
         if solver is None:
             d, k, dim = shape
-            rows, cols = a_mat.shape
-            pattern = sp.csc_matrix((a_mat.T.ravel(), np.tile(np.arange(rows), cols),
+            cols, rows = a_cols.shape
+            pattern = sp.csc_matrix((a_cols.ravel(), np.tile(np.arange(rows), cols),
                                      np.arange(0, rows * cols + 1, rows)), shape=(rows, cols))
             cost = np.zeros(cols)
             cost[d] = 1.0
@@ -409,7 +424,7 @@ class TensionSolver:
                                             cones, self._clarabel_settings)
             self._socp[shape] = solver
         else:
-            solver.update(A=a_mat.T.ravel(), b=b_vec)
+            solver.update(A=a_cols.ravel(), b=b_vec)
         solution = solver.solve()
         if str(solution.status) not in ('Solved', 'AlmostSolved'):
             return None
@@ -559,9 +574,9 @@ class TensionAllocator:
         reaction = None
         if self._reaction is not None:
             qd = np.zeros(self.robot.nq) if qd is None else check_vector(qd, self.robot.nq, 'qd')
-            qdd = (self.robot.forward_dynamics(q, qd, tau) if qdd is None
-                   else check_vector(qdd, self.robot.nq, 'qdd'))
-            reaction = self._reaction.reaction_map(q, qd, qdd)
+            qdd = check_vector(self.robot.forward_dynamics(q, qd, tau) if qdd is None else qdd,
+                               self.robot.nq, 'qdd')
+            reaction = self._reaction.reaction_map_checked(q, qd, qdd)   # q checked in allocate
         return self.solver.solve(jac, tau, reaction, defer_nearest=defer_nearest)
 
     def hold(self, q) -> AllocationResult:
