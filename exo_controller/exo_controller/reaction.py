@@ -160,6 +160,8 @@ class ReactionModel:
         self._f_prev = np.array(prev, dtype=np.intp)
         self._f_next = np.array(nxt, dtype=np.intp)
         self._f_has_next = (self._f_next != self._f_cur).astype(float)[:, None]
+        self._f_ends = np.concatenate([self._f_prev, self._f_next])
+        self._f_starts = np.concatenate([self._f_cur, self._f_cur])
         # (m, E) sum of the entries of one cable, restricted to the subtree of each joint
         onehot = np.zeros((self.n_cables, len(cur)))
         onehot[cable, np.arange(len(cur))] = 1.0
@@ -259,8 +261,15 @@ class ReactionModel:
             placement = self.data.oMi[j]
             points[rows] = local @ placement.rotation.T + placement.translation
         p = points[self._f_cur]
-        force = _unit_rows(points[self._f_prev] - p) \
-            + self._f_has_next * _unit_rows(points[self._f_next] - p, allow_zero=True)
+        # unit vectors toward the previous point, then toward the next one, in one pass
+        toward = points[self._f_ends] - points[self._f_starts]
+        norm = np.sqrt(np.einsum('ij,ij->i', toward, toward))
+        short = norm < 1e-12
+        edges = p.shape[0]
+        if short[:edges].any():
+            raise ControllerInputError('two consecutive cable points coincide; direction undefined')
+        unit = toward / np.where(short, np.inf, norm)[:, None]
+        force = unit[:edges] + self._f_has_next * unit[edges:]
         offset = np.empty((4, 3))
         gain = np.empty((4, 3, self.n_cables))
         for row, jid in ((0, self.shoulder_id), (2, self.elbow_id)):

@@ -186,6 +186,11 @@ class TensionSolver:
                 if reaction is None:
                     raise ControllerInputError('method safety needs the reaction map of the state')
                 tensions, feasible, status = self._safety(jac, tau, reaction)
+                if feasible and status.startswith('safety'):
+                    result = self._result_lists(jac.tolist(), tau.tolist(), tensions.tolist(),
+                                                status, start)
+                    if result is not None:
+                        return result
         finally:
             self._deferring = False
         if tensions is None:
