@@ -161,31 +161,26 @@ def _nearest_on_violated_lines(tu: list, n0: list, n1: list, lo: list, hi: list,
         seg = _segment(i, tu, d0, d1, n0, n1, lo, hi, tol)
         if seg is None:
             continue
-        t_p, slope, s_lo, s_hi = seg
-        s_opt = min(max(0.0, s_lo), s_hi)
+        s_opt = min(max(0.0, seg[0]), seg[1])
         cost = d0 * d0 + d1 * d1 + s_opt * s_opt * norm2
         if cost < best_cost:
-            best_cost = cost
-            best = [tj + s_opt * dj for tj, dj in zip(t_p, slope)]
-    return best
+            best_cost, best = cost, (i, d0, d1, s_opt)
+    return None if best is None else _on_line(best[0], tu, best[1], best[2], best[3], n0, n1)
 
 
 def _segment(i: int, origin: list, d0: float, d1: float, n0: list, n1: list, lo: list,
              hi: list, tol: float) -> Optional[tuple]:
-    """The admissible part of bound line i through a = (d0, d1): along it T(s) = base + s slope
-    (slope = N (-n1_i, n0_i)), s in [s_lo, s_hi] (exact: the vertices; when that is empty but
-    the bounds widened by tol are not, the widened interval); None when even that is empty."""
+    """The admissible part of bound line i through a = (d0, d1): along it T(s) = T(a) + s N
+    (-n1_i, n0_i), s in (s_lo, s_hi) (exact: the vertices; when that is empty but the bounds
+    widened by tol are not, the widened interval); None when even that is empty."""
     a0, a1 = n0[i], n1[i]
     s_lo = w_lo = -_INF
     s_hi = w_hi = _INF
-    base, slope = [], []
     for j in range(len(origin)):
-        tj = origin[j] + n0[j] * d0 + n1[j] * d1
-        dj = a0 * n1[j] - a1 * n0[j]
-        base.append(tj)
-        slope.append(dj)
         if j == i:
             continue
+        tj = origin[j] + n0[j] * d0 + n1[j] * d1
+        dj = a0 * n1[j] - a1 * n0[j]
         if -_PARALLEL <= dj <= _PARALLEL:
             if not lo[j] - tol <= tj <= hi[j] + tol:
                 return None
@@ -206,9 +201,14 @@ def _segment(i: int, origin: list, d0: float, d1: float, n0: list, n1: list, lo:
         if w_lo > w_hi:
             return None
     if s_lo > s_hi:
-        s_lo, s_hi = w_lo, w_hi
-    return base, slope, s_lo, s_hi
+        return w_lo, w_hi
+    return s_lo, s_hi
 
+
+def _on_line(i: int, origin: list, d0: float, d1: float, s: float, n0: list, n1: list) -> list:
+    """T at parameter s along bound line i through a = (d0, d1) (see `_segment`)."""
+    a0, a1 = n0[i], n1[i]
+    return [(t + x * d0 + y * d1) + s * (a0 * y - a1 * x) for t, x, y in zip(origin, n0, n1)]
 
 
 def min_sum_2d(t_p: np.ndarray, null_basis: np.ndarray, t_min: np.ndarray, t_max: np.ndarray,
@@ -235,7 +235,9 @@ def min_sum_2d_lists(t_p: list, n0: list, n1: list, t_min: list, t_max: list,
     """
     m = len(t_p)
     c0, c1 = sum(n0), sum(n1)
-    cands = []
+    total = sum(t_p)
+    flat = _PARALLEL * (abs(c0) + abs(c1))
+    cands = []                                 # (1^T T, line, foot d0, d1, s)
     for i in range(m):
         a0, a1 = n0[i], n1[i]
         norm2 = a0 * a0 + a1 * a1
@@ -249,23 +251,25 @@ def min_sum_2d_lists(t_p: list, n0: list, n1: list, t_min: list, t_max: list,
         seg = _segment(i, t_p, p0, p1, n0, n1, t_min, t_max, tol)
         if seg is None:
             continue
-        base, slope, s_lo, s_hi = seg
+        s_lo, s_hi = seg
         if s_lo == -_INF or s_hi == _INF:
             return 'tie'
-        if abs(along) <= _PARALLEL * (abs(c0) + abs(c1)):
-            ends = (s_lo, s_hi)                       # an edge level in c: both ends tie
+        at_foot = total + c0 * p0 + c1 * p1
+        if -flat <= along <= flat:                   # an edge level in c: both ends tie
+            cands.append((at_foot + s_lo * along, i, p0, p1, s_lo))
+            cands.append((at_foot + s_hi * along, i, p0, p1, s_hi))
         else:
-            ends = (s_lo if along > 0.0 else s_hi,)
-        for s in ends:
-            t = [b + s * d for b, d in zip(base, slope)]
-            cands.append((sum(t), t))
+            s = s_lo if along > 0.0 else s_hi
+            cands.append((at_foot + s * along, i, p0, p1, s))
     if not cands:
         return None
-    best_cost, best = min(cands, key=lambda ct: ct[0])
-    gap = _TIE_REL * max(1.0, abs(best_cost))
-    for cost, t in cands:
-        if (cost - best_cost <= gap and t is not best
-                and max([abs(x - y) for x, y in zip(t, best)]) > _TIE_N):
-            return 'tie'
-    return best
+    best = min(cands, key=lambda c: c[0])
+    t_best = _on_line(best[1], t_p, best[2], best[3], best[4], n0, n1)
+    gap = _TIE_REL * max(1.0, abs(best[0]))
+    for cand in cands:
+        if cand is not best and cand[0] - best[0] <= gap:
+            t = _on_line(cand[1], t_p, cand[2], cand[3], cand[4], n0, n1)
+            if max([abs(x - y) for x, y in zip(t, t_best)]) > _TIE_N:
+                return 'tie'
+    return t_best
 
