@@ -173,7 +173,7 @@ class TensionSolver:
                     if result is not None:
                         return result
                 elif status is None:
-                    return self._solve_nearest(jac, tau, start, defer_nearest)
+                    return self._solve_nearest(jac, tau, rows, tau_list, start, defer_nearest)
         else:
             jac, tau = self._check(jacobian, tau)
         self._deferring = defer_nearest
@@ -210,11 +210,22 @@ class TensionSolver:
             return None, None
         return (None, 'general') if isinstance(t, str) else (t, 'polygon min_sum')
 
-    def _solve_nearest(self, jac, tau, start, defer_nearest):
+    def _solve_nearest(self, jac, tau, rows, tau_list, start, defer_nearest):
+        """`_nearest` and `_result` with the checks in plain floats (None when deferred)."""
         if defer_nearest:
             return None
-        tensions, feasible, status = self._nearest(jac, tau)
-        return self._result(jac, tau, tensions, feasible, status, start)
+        t, residual, margin = self._clip_and_check(
+            rows, tau_list, _bvls(jac, tau, self._lo, self._hi))
+        if not isfinite(residual + margin):
+            tensions, feasible, status = self._nearest(jac, tau)
+            return self._result(jac, tau, tensions, feasible, status, start)
+        feasible = residual <= self.residual_tol_nm
+        arr = np.array(t)
+        arr.setflags(write=False)
+        return AllocationResult(tensions_n=arr, feasible=feasible, residual_nm=residual,
+                                margin_n=margin, method=self.method.value,
+                                solve_time_s=time.perf_counter() - start,
+                                status='feasible: bvls' if feasible else 'infeasible: bvls')
 
     def nearest(self, jacobian, tau) -> AllocationResult:
         """The admissible T closest to producing `tau` (bounded least squares), any method."""
@@ -471,14 +482,11 @@ class TensionSolver:
             self._check(jac, tau_arr)
         return jac, tau_arr, rows, tau_list
 
-    def _result_lists(self, rows, tau_list, tensions, status, start):
-        """`_result` for a polygon solution given as plain floats; None when its residual is
-        above half the tolerance (then A T_bar = tau may not hold: the general path decides,
-        as it did before the residual of T_bar was left out of the split)."""
-        lo, hi = self._lo, self._hi
+    def _clip_and_check(self, rows, tau_list, tensions):
+        """Tensions clipped to the bounds, max |A T - tau| and the margin, in plain floats."""
         t = []
         margin = float('inf')
-        for x, low, high in zip(tensions, lo, hi):
+        for x, low, high in zip(tensions, self._lo, self._hi):
             if x < low:
                 x = low
             elif x > high:
@@ -487,10 +495,15 @@ class TensionSolver:
             gap = x - low if x - low < high - x else high - x
             if gap < margin:
                 margin = gap
-        if not isfinite(margin):
-            return None
         residual = max([abs(sum(map(mul, row, t)) - b) for row, b in zip(rows, tau_list)])
-        if not residual <= 0.5 * self.residual_tol_nm:
+        return t, residual, margin
+
+    def _result_lists(self, rows, tau_list, tensions, status, start):
+        """`_result` for a polygon solution given as plain floats; None when its residual is
+        above half the tolerance (then A T_bar = tau may not hold: the general path decides,
+        as it did before the residual of T_bar was left out of the split)."""
+        t, residual, margin = self._clip_and_check(rows, tau_list, tensions)
+        if not (residual <= 0.5 * self.residual_tol_nm and isfinite(margin)):
             return None
         arr = np.array(t)
         arr.setflags(write=False)
@@ -630,6 +643,13 @@ def _chol_solve(gram: list, rhs: list) -> Optional[list]:
 def bounded_least_squares(jacobian: np.ndarray, tau: np.ndarray, t_min: np.ndarray,
                           t_max: np.ndarray, tol: float = 1e-10) -> np.ndarray:
     """argmin ||A T - tau||_2 over t_min <= T <= t_max: the same steps as scipy's
+    `lsq_linear(A, tau, (t_min, t_max), method='bvls')` (see `_bvls`)."""
+    return np.array(_bvls(jacobian, tau, t_min.tolist(), t_max.tolist(), tol))
+
+
+def _bvls(jacobian: np.ndarray, tau: np.ndarray, lo: list, hi: list,
+          tol: float = 1e-10) -> list:
+    """argmin ||A T - tau||_2 over t_min <= T <= t_max: the same steps as scipy's
     `lsq_linear(A, tau, (t_min, t_max), method='bvls')` (Stark-Parker BVLS, its initialisation,
     stopping rules and iteration limit), so the same T, also where the minimiser is not unique.
 
@@ -642,8 +662,6 @@ def bounded_least_squares(jacobian: np.ndarray, tau: np.ndarray, t_min: np.ndarr
     a = jacobian.tolist()
     at = jacobian.T.tolist()
     bl = tau.tolist()
-    lo = t_min.tolist()
-    hi = t_max.tolist()
     gram = (jacobian.T @ jacobian).tolist()
     atb = (jacobian.T @ tau).tolist()
 
@@ -669,7 +687,7 @@ def bounded_least_squares(jacobian: np.ndarray, tau: np.ndarray, t_min: np.ndarr
 
     x = lsq(list(range(n)), [0.0] * n, rcond=-1)
     if all(lo[j] <= x[j] <= hi[j] for j in range(n)):
-        return np.array(x)
+        return list(x)
     on_bound = [0] * n
     for j in range(n):
         if x[j] <= lo[j]:
@@ -728,4 +746,4 @@ def bounded_least_squares(jacobian: np.ndarray, tau: np.ndarray, t_min: np.ndarr
         opt = optimality(grad)
         if stop:
             break
-    return np.array(x)
+    return x
