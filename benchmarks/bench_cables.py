@@ -1,13 +1,13 @@
 """Cable-tension allocation and static-workspace figures (issues 5 and 15).
 
-- `min_norm` (exact 2-D nullspace solver, `polygon_qp`) for the 6 cables of cable4 against
-  scipy `linprog` (HiGHS) feasibility LPs on the same instances, same run, and against the
-  general path (OSQP set up once, update + solve, warm-started); `min_sum` against HiGHS
+- `min_norm` (exact 2-D nullspace solver, `polygon_qp`, plain floats after one LAPACK SVD)
+  for the 6 cables of cable4 against scipy `linprog` (HiGHS) feasibility LPs on the same
+  instances, same run, and against the general path (OSQP set up once, update + solve, warm-started); `min_sum` against HiGHS
   solving the same LP over the tensions. Median, p99, ratio of medians (each solver runs over
   all instances back to back, one after the other); instances come along a smooth motion (the
   node's use: consecutive control ticks) and as independent random states (about 15 % of them
-  infeasible: those end in the bounded least-squares fallback). Targets: ratio HiGHS / min_norm
-  >= 20x, p99 < 100 us;
+  infeasible: those end in the bounded least-squares fallback, timed on their own too).
+  Targets: ratio HiGHS / min_norm and HiGHS / min_sum >= 20x, p99 < 100 us;
 - cold set-up time of the allocator;
 - feasibility margin LP (vertex enumeration) per state, single and batched, against HiGHS;
 - the `safety` method (Eq. 13 second-order-cone program, Clarabel workspace kept and updated,
@@ -97,6 +97,8 @@ def bench_min_norm_vs_highs(robot, count: int = 2000) -> None:
         qp = _line('min_norm, 2-D polygon (solve + checks)', t_qp)
         if len(feasible) < len(t_qp):
             _line('  the same, feasible instances only', feasible)
+            _line('  the same, infeasible only (BVLS nearest)',
+                  [t for t, v in zip(t_qp, verdict_qp) if not v])
         osqp_line = _line('min_norm, OSQP warm (exact_2d=False)', t_osqp)
         lp = _line('scipy linprog HiGHS feasibility LP (baseline)', t_lp)
         ratio = lp[0] / qp[0]
@@ -107,7 +109,8 @@ def bench_min_norm_vs_highs(robot, count: int = 2000) -> None:
         ms = _line('min_sum, 2-D polygon vertices', t_sum)
         lps = _line('scipy linprog HiGHS min 1^T T (baseline)', t_lp_sum)
         print(f'{"ratio HiGHS / min_sum":<52s} median {lps[0] / ms[0]:9.1f} x     '
-              f'target >= 20x: {_verdict(lps[0] / ms[0] >= 20.0)}')
+              f'target >= 20x: {_verdict(lps[0] / ms[0] >= 20.0)}; p99 < 100 us: '
+              f'{_verdict(ms[1] < 100.0)}')
 
 
 def bench_cold_setup(robot, repeats: int = 50) -> None:

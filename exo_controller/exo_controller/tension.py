@@ -173,7 +173,8 @@ class TensionSolver:
                     if result is not None:
                         return result
                 elif status is None:
-                    return self._solve_nearest(jac, tau, rows, tau_list, start, defer_nearest)
+                    return self._solve_nearest(jac, tau, rows, tau_list, start, defer_nearest,
+                                               split[0])
         else:
             jac, tau = self._check(jacobian, tau)
         self._deferring = defer_nearest
@@ -210,12 +211,13 @@ class TensionSolver:
             return None, None
         return (None, 'general') if isinstance(t, str) else (t, 'polygon min_sum')
 
-    def _solve_nearest(self, jac, tau, rows, tau_list, start, defer_nearest):
-        """`_nearest` and `_result` with the checks in plain floats (None when deferred)."""
+    def _solve_nearest(self, jac, tau, rows, tau_list, start, defer_nearest, t_bar):
+        """`_nearest` and `_result` with the checks in plain floats (None when deferred); BVLS
+        starts from the split's T_bar, its own first step."""
         if defer_nearest:
             return None
         t, residual, margin = self._clip_and_check(
-            rows, tau_list, _bvls(jac, tau, self._lo, self._hi))
+            rows, tau_list, _bvls(jac, tau, self._lo, self._hi, x0=t_bar))
         if not isfinite(residual + margin):
             tensions, feasible, status = self._nearest(jac, tau)
             return self._result(jac, tau, tensions, feasible, status, start)
@@ -648,7 +650,7 @@ def bounded_least_squares(jacobian: np.ndarray, tau: np.ndarray, t_min: np.ndarr
 
 
 def _bvls(jacobian: np.ndarray, tau: np.ndarray, lo: list, hi: list,
-          tol: float = 1e-10) -> list:
+          tol: float = 1e-10, x0: Optional[list] = None) -> list:
     """argmin ||A T - tau||_2 over t_min <= T <= t_max: the same steps as scipy's
     `lsq_linear(A, tau, (t_min, t_max), method='bvls')` (Stark-Parker BVLS, its initialisation,
     stopping rules and iteration limit), so the same T, also where the minimiser is not unique.
@@ -656,7 +658,8 @@ def _bvls(jacobian: np.ndarray, tau: np.ndarray, lo: list, hi: list,
     Written for the few-cable case: every sub-problem is a k x k Cholesky solve in plain floats
     (the Gram matrix of the free columns, or A_F A_F^T for the minimum-norm solution when more
     columns than rows are free) instead of an SVD per step; an ill-conditioned sub-problem goes
-    to numpy's lstsq as in scipy.
+    to numpy's lstsq as in scipy. `x0`: the minimum-norm solution of A T = tau when the caller
+    has it (full row rank), BVLS's first step.
     """
     rows, n = jacobian.shape
     a = jacobian.tolist()
@@ -685,7 +688,7 @@ def _bvls(jacobian: np.ndarray, tau: np.ndarray, lo: list, hi: list,
         r = [sum(map(mul, row, x)) - b for row, b in zip(a, bl)]
         return 0.5 * sum(map(mul, r, r)), [sum(map(mul, col, r)) for col in at]
 
-    x = lsq(list(range(n)), [0.0] * n, rcond=-1)
+    x = lsq(list(range(n)), [0.0] * n, rcond=-1) if x0 is None else list(x0)
     if all(lo[j] <= x[j] <= hi[j] for j in range(n)):
         return list(x)
     on_bound = [0] * n
@@ -695,7 +698,8 @@ def _bvls(jacobian: np.ndarray, tau: np.ndarray, lo: list, hi: list,
         elif x[j] >= hi[j]:
             x[j], on_bound[j] = hi[j], 1
     free = [j for j in range(n) if on_bound[j] == 0]
-    cost, grad = cost_grad(x)
+    if not free:
+        cost, grad = cost_grad(x)
     iteration = 0
     while free:          # initialisation: the free variables' LS solution made feasible
         iteration += 1

@@ -201,3 +201,18 @@ def test_safety_buffers_hold_the_socp_data_of_every_state(robot):
         a_ref, b_ref = old_socp_data(jac, tau, reaction, lo, hi)
         np.testing.assert_array_equal(a_cols, a_ref.T)
         np.testing.assert_array_equal(b_vec, b_ref)
+
+
+def test_nearest_from_the_split_gives_scipys_bvls_tensions_on_degenerate_problems():
+    """BVLS started from the split's T_bar (its own first step) on the 2-D path: scipy's
+    tensions where the polygon is empty, also with a fixed cable and two parallel ones."""
+    from scipy.optimize import lsq_linear
+    checked = 0
+    for jac, tau, lo, hi in degenerate_states(1500, 10):
+        res = TensionSolver(4, 6, lo, hi, 'min_norm').solve(jac, tau)
+        if res.status != 'infeasible: bvls':
+            continue
+        ref = np.clip(lsq_linear(jac, tau, bounds=(lo, hi), method='bvls').x, lo, hi)
+        np.testing.assert_allclose(res.tensions_n, ref, rtol=0.0, atol=SAME_N)
+        checked += 1
+    assert checked >= 100
