@@ -8,12 +8,15 @@ bounded convex polygon out of the a-plane (2m half-planes). Then
   vertex; the nearest admissible candidate among those is the optimum;
 - min 1^T T is a 2-D LP: its optimum is at a vertex (the polygon is bounded).
 
-The LP is solved by enumerating every vertex candidate at once with numpy (the 4 C(m, 2)
-pairwise line intersections, each checked against all bounds). The QP, when a_u is outside,
-walks only the lines of the bounds a_u violates (one of them is active at the optimum) and
-clamps a_u's projection to each line's admissible segment, in plain floats: a few microseconds
-for m = 6; `min_norm_2d_enumerated` (all edge projections and vertices, numpy) is its
-cross-check. A general QP/LP solver (OSQP, HiGHS) spends more time in its set-up and
+The allocator's path is in plain floats on lists (`min_norm_2d_lists`, `min_sum_2d_lists`):
+numpy costs about 1 us per call on these 6-vectors, more than the arithmetic. The QP, when a_u
+is outside, walks only the lines of the bounds a_u violates (one of them is active at the
+optimum) and clamps a_u's projection to each line's admissible segment; the LP walks the m
+bound lines facing the objective (one of them is active at the optimum) and takes each
+segment's downhill end. A tie between distinct vertices hands the LP to `min_sum_2d`, the
+numpy enumeration of every vertex candidate (the 4 C(m, 2) pairwise line intersections), whose
+order then picks the vertex; `min_norm_2d_enumerated` (all edge projections and vertices) is
+the QP's cross-check. A general QP/LP solver (OSQP, HiGHS) spends more time in its set-up and
 iterations than either, which is why they are written here; it stays the cross-check in the
 tests.
 """

@@ -9,23 +9,26 @@ torque tau (n,) [N m], find tensions T (m,) [N] with
 T = T_bar + N(A) m (Eqs. 3-4):
 
 - `min_norm`: min ||T||^2. When the nullspace is 2-D (m = n + 2 cables and A of full rank, as
-  on cable4) the admissible m form a convex polygon and the QP is solved exactly by enumerating
-  its candidates (`polygon_qp.min_norm_2d`, tens of microseconds). Otherwise a QP solved by
+  on cable4) the admissible m form a convex polygon and the QP is solved exactly in plain floats
+  after one LAPACK SVD (`feasibility.nullspace_split_2d`, `polygon_qp.min_norm_2d_lists`, about
+  20 us with the checks). Otherwise a QP solved by
   OSQP, set up once per allocator (the sparsity of [A; I] is fixed); every call only `update`s
   A, tau and the bounds, warm-started from the previous solution; polishing makes the active
   set exact.
 - `min_sum`: the nullspace LP of Eq. 5, min c^T m over t_min <= T_bar + N m <= t_max: an optimal
-  vertex of the polygon when the nullspace is 2-D (`polygon_qp.min_sum_2d`), HiGHS otherwise.
-  The paper's objective sum(m_i) depends on the arbitrary basis N(A); we use c = N^T 1, so the
-  objective is the total tension 1^T T (basis independent; the same LP up to the constant
-  1^T T_bar).
+  vertex of the polygon when the nullspace is 2-D (`polygon_qp.min_sum_2d_lists`), HiGHS
+  otherwise. The paper's objective sum(m_i) depends on the arbitrary basis N(A); we use
+  c = N^T 1, so the objective is the total tension 1^T T (basis independent; the same LP up to
+  the constant 1^T T_bar).
 - `safety`: Eq. 13, min max(R_fs, R_taus, R_fe, R_taue) with R = |reaction| / critical value
   (shoulder force 100 N, shoulder moment 4 N m, elbow force 20 N, elbow moment 1 N m; paper 002
   Sec. V). The reactions are affine in T (see `reaction.ReactionMap`), so Eq. 13 is the convex
   second-order-cone program min t s.t. ||w_k(T)|| <= c_k t over the nullspace parameter m,
   solved exactly by Clarabel (an interior-point conic solver). The solver is built once per
-  nullspace dimension with a dense sparsity pattern and every call only `update`s A and b; the
-  index reached is in `status`.
+  nullspace dimension with a dense sparsity pattern and every call only `update`s A and b
+  (written into buffers kept with it); the index reached is in `status`. Clarabel's `update`
+  keeps the equilibration of the first problem, so the tensions depend (within the optimal set,
+  where it is not a point) on the first state the allocator saw.
 
 `exact_2d=False` forces the general solvers (OSQP, HiGHS) for every nullspace dimension, the
 cross-check of the polygon solver.
