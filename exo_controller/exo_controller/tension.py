@@ -9,23 +9,26 @@ torque tau (n,) [N m], find tensions T (m,) [N] with
 T = T_bar + N(A) m (Eqs. 3-4):
 
 - `min_norm`: min ||T||^2. When the nullspace is 2-D (m = n + 2 cables and A of full rank, as
-  on cable4) the admissible m form a convex polygon and the QP is solved exactly by enumerating
-  its candidates (`polygon_qp.min_norm_2d`, tens of microseconds). Otherwise a QP solved by
+  on cable4) the admissible m form a convex polygon and the QP is solved exactly in plain floats
+  after one LAPACK SVD (`feasibility.nullspace_split_2d`, `polygon_qp.min_norm_2d_lists`, about
+  20 us with the checks). Otherwise a QP solved by
   OSQP, set up once per allocator (the sparsity of [A; I] is fixed); every call only `update`s
   A, tau and the bounds, warm-started from the previous solution; polishing makes the active
   set exact.
 - `min_sum`: the nullspace LP of Eq. 5, min c^T m over t_min <= T_bar + N m <= t_max: an optimal
-  vertex of the polygon when the nullspace is 2-D (`polygon_qp.min_sum_2d`), HiGHS otherwise.
-  The paper's objective sum(m_i) depends on the arbitrary basis N(A); we use c = N^T 1, so the
-  objective is the total tension 1^T T (basis independent; the same LP up to the constant
-  1^T T_bar).
+  vertex of the polygon when the nullspace is 2-D (`polygon_qp.min_sum_2d_lists`), HiGHS
+  otherwise. The paper's objective sum(m_i) depends on the arbitrary basis N(A); we use
+  c = N^T 1, so the objective is the total tension 1^T T (basis independent; the same LP up to
+  the constant 1^T T_bar).
 - `safety`: Eq. 13, min max(R_fs, R_taus, R_fe, R_taue) with R = |reaction| / critical value
   (shoulder force 100 N, shoulder moment 4 N m, elbow force 20 N, elbow moment 1 N m; paper 002
   Sec. V). The reactions are affine in T (see `reaction.ReactionMap`), so Eq. 13 is the convex
   second-order-cone program min t s.t. ||w_k(T)|| <= c_k t over the nullspace parameter m,
   solved exactly by Clarabel (an interior-point conic solver). The solver is built once per
-  nullspace dimension with a dense sparsity pattern and every call only `update`s A and b; the
-  index reached is in `status`.
+  nullspace dimension with a dense sparsity pattern and every call only `update`s A and b
+  (written into buffers kept with it); the index reached is in `status`. Clarabel's `update`
+  keeps the equilibration of the first problem, so the tensions depend (within the optimal set,
+  where it is not a point) on the first state the allocator saw.
 
 `exact_2d=False` forces the general solvers (OSQP, HiGHS) for every nullspace dimension, the
 cross-check of the polygon solver.
@@ -42,6 +45,7 @@ from __future__ import annotations
 
 import enum
 import time
+from math import isfinite
 from dataclasses import dataclass, replace
 from operator import mul
 from typing import Optional
@@ -53,8 +57,9 @@ import scipy.sparse as sp
 from scipy.optimize import linprog
 
 from .errors import ControllerInputError
-from .feasibility import check_bounds, nullspace_split
-from .polygon_qp import feasible_tol, min_norm_2d, min_sum_2d
+from .feasibility import check_bounds, nullspace_split, nullspace_split_2d
+from .polygon_qp import (feasible_tol, min_norm_2d, min_norm_2d_lists, min_sum_2d,
+                         min_sum_2d_lists)
 from .safety import check_vector
 
 __all__ = ['AllocationMethod', 'AllocationResult', 'TensionSolver', 'TensionAllocator',
@@ -119,11 +124,15 @@ class TensionSolver:
         self.residual_tol_nm = float(residual_tol_nm)
         self.exact_2d = bool(exact_2d)
         self._bound_tol = feasible_tol(self.t_max)
+        self._lo, self._hi = self.t_min.tolist(), self.t_max.tolist()
+        self._polygon = self.exact_2d and n_cables == n_joints + 2 and self.method in (
+            AllocationMethod.MIN_NORM, AllocationMethod.MIN_SUM)
         self._setup_osqp()
         self._clarabel_settings = clarabel.DefaultSettings()
         self._clarabel_settings.verbose = False
         self._clarabel_settings.presolve_enable = False   # keeps every row, so `update` applies
         self._socp = {}                                   # nullspace dimension -> workspace
+        self._socp_layout = {}                            # the same -> its A and b buffers
         m = n_cables
         eye = np.eye(m + 1)
         self._scale_a = np.vstack([np.zeros((n_joints, m + 1)), eye, -eye])
@@ -157,7 +166,20 @@ class TensionSolver:
         """Tensions for `tau` [N m] through `jacobian` (n, m); see the module docstring. With
         `defer_nearest`, None where the answer would be `nearest(jacobian, tau)` (not computed)."""
         start = time.perf_counter()
-        jac, tau = self._check(jacobian, tau)
+        if self._polygon:
+            jac, tau, rows, tau_list = self._check_lists(jacobian, tau)
+            split = nullspace_split_2d(jac, tau)
+            if split is not None:
+                tensions, status = self._polygon_2d(split)
+                if tensions is not None:
+                    result = self._result_lists(rows, tau_list, tensions, status, start)
+                    if result is not None:
+                        return result
+                elif status is None:
+                    return self._solve_nearest(jac, tau, rows, tau_list, start, defer_nearest,
+                                               split[0])
+        else:
+            jac, tau = self._check(jacobian, tau)
         self._deferring = defer_nearest
         try:
             if self.method is AllocationMethod.MIN_NORM:
@@ -168,11 +190,47 @@ class TensionSolver:
                 if reaction is None:
                     raise ControllerInputError('method safety needs the reaction map of the state')
                 tensions, feasible, status = self._safety(jac, tau, reaction)
+                if feasible and status.startswith('safety'):
+                    result = self._result_lists(jac.tolist(), tau.tolist(), tensions.tolist(),
+                                                status, start)
+                    if result is not None:
+                        return result
         finally:
             self._deferring = False
         if tensions is None:
             return None
         return self._result(jac, tau, tensions, feasible, status, start)
+
+    def _polygon_2d(self, split):
+        """min_norm / min_sum on the plain-float split: (T list, status) when solved, (None,
+        None) when the polygon is empty (the nearest tensions), (None, 'general') for a min_sum
+        tie (`_min_sum` then decides as before)."""
+        t_bar, n0, n1 = split
+        if self.method is AllocationMethod.MIN_NORM:
+            t = min_norm_2d_lists(t_bar, n0, n1, self._lo, self._hi, self._bound_tol)
+            return (None, None) if t is None else (t, 'polygon min_norm')
+        t = min_sum_2d_lists(t_bar, n0, n1, self._lo, self._hi, self._bound_tol)
+        if t is None:
+            return None, None
+        return (None, 'general') if isinstance(t, str) else (t, 'polygon min_sum')
+
+    def _solve_nearest(self, jac, tau, rows, tau_list, start, defer_nearest, t_bar):
+        """`_nearest` and `_result` with the checks in plain floats (None when deferred); BVLS
+        starts from the split's T_bar, its own first step."""
+        if defer_nearest:
+            return None
+        t, residual, margin = self._clip_and_check(
+            rows, tau_list, _bvls(jac, tau, self._lo, self._hi, x0=t_bar))
+        if not isfinite(residual + margin):
+            tensions, feasible, status = self._nearest(jac, tau)
+            return self._result(jac, tau, tensions, feasible, status, start)
+        feasible = residual <= self.residual_tol_nm
+        arr = np.array(t)
+        arr.setflags(write=False)
+        return AllocationResult(tensions_n=arr, feasible=feasible, residual_nm=residual,
+                                margin_n=margin, method=self.method.value,
+                                solve_time_s=time.perf_counter() - start,
+                                status='feasible: bvls' if feasible else 'infeasible: bvls')
 
     def nearest(self, jacobian, tau) -> AllocationResult:
         """The admissible T closest to producing `tau` (bounded least squares), any method."""
@@ -336,34 +394,48 @@ class TensionSolver:
         slope = np.einsum('kij,jd->kid', gain, null_basis) / critical[:, None, None]   # (k,3,d)
         m_cab, dim = self.n_cables, offset.shape[1]
         # Clarabel's form: min c.x s.t. b - A x in cones, x = (m, t); paper 002, Eq. 13
-        rows = 2 * m_cab + (dim + 1) * k
-        a_mat = np.zeros((rows, d + 1))
-        b_vec = np.empty(rows)
-        a_mat[:m_cab, :d] = null_basis
-        b_vec[:m_cab] = self.t_max - t_bar
-        a_mat[m_cab:2 * m_cab, :d] = -null_basis
-        b_vec[m_cab:2 * m_cab] = t_bar - self.t_min
-        heads = 2 * m_cab + (dim + 1) * np.arange(k)     # (t, w_j(m)) in the second-order cone
-        a_mat[heads, d] = -1.0
-        b_vec[heads] = 0.0
-        body = (heads[:, None] + 1 + np.arange(dim)).ravel()
-        a_mat[body, :d] = -slope.reshape(k * dim, d)
-        b_vec[body] = base.ravel()
-        x = self._socp_solve((d, k, dim), a_mat, b_vec)
+        a_cols, b_vec, a_body, b_body = self._socp_buffers(d, k, dim)
+        a_cols[:d, :m_cab] = null_basis.T
+        a_cols[:d, m_cab:2 * m_cab] = -null_basis.T
+        a_body[...] = -slope.transpose(2, 0, 1)
+        np.subtract(self.t_max, t_bar, out=b_vec[:m_cab])
+        np.subtract(t_bar, self.t_min, out=b_vec[m_cab:2 * m_cab])
+        b_body[...] = base
+        x = self._socp_solve((d, k, dim), a_cols, b_vec)
         if x is None:
             return self._nearest(jac, tau)
         m_opt = x[:d]
-        index = float(np.max(np.linalg.norm(base + slope @ m_opt, axis=1)))
+        w = base + slope @ m_opt
+        index = float(np.sqrt(np.add.reduce(w * w, axis=1)).max())    # np.linalg.norm's sum
         return t_bar + null_basis @ m_opt, True, f'safety max index={index:.6g}'
 
-    def _socp_solve(self, shape, a_mat, b_vec) -> Optional[np.ndarray]:
+    def _socp_buffers(self, d: int, k: int, dim: int):
+        """Eq. 13's constraint data for nullspace dimension d and k cones of dimension dim + 1,
+        kept per shape: A column by column (d + 1, rows), b (rows,), and views of their cone
+        bodies (d, k, dim) and (k, dim); the rows are t_max - T >= 0, T - t_min >= 0, then per
+        cone (t, w_k(m)); the head entries (-1 for t, 0 in b) are set once."""
+        buffers = self._socp_layout.get((d, k, dim))
+        if buffers is None:
+            first = 2 * self.n_cables
+            rows = first + (dim + 1) * k
+            a_cols = np.zeros((d + 1, rows))
+            a_cols[d, first::dim + 1] = -1.0
+            b_vec = np.zeros(rows)
+            a_body = a_cols[:d, first:].reshape(d, k, dim + 1)[:, :, 1:]
+            b_body = b_vec[first:].reshape(k, dim + 1)[:, 1:]
+            assert np.shares_memory(a_body, a_cols) and np.shares_memory(b_body, b_vec)
+            buffers = self._socp_layout[(d, k, dim)] = (a_cols, b_vec, a_body, b_body)
+        return buffers
+
+    def _socp_solve(self, shape, a_cols, b_vec) -> Optional[np.ndarray]:
         """Eq. 13's SOCP in a Clarabel workspace kept per shape (d, k, dim): the first call
-        builds it with every entry of A structural, later calls `update` A and b only."""
+        builds it with every entry of A structural, later calls `update` A and b only. a_cols
+        is A transposed (its CSC data in order)."""
         solver = self._socp.get(shape)
         if solver is None:
             d, k, dim = shape
-            rows, cols = a_mat.shape
-            pattern = sp.csc_matrix((a_mat.T.ravel(), np.tile(np.arange(rows), cols),
+            cols, rows = a_cols.shape
+            pattern = sp.csc_matrix((a_cols.ravel(), np.tile(np.arange(rows), cols),
                                      np.arange(0, rows * cols + 1, rows)), shape=(rows, cols))
             cost = np.zeros(cols)
             cost[d] = 1.0
@@ -373,7 +445,7 @@ class TensionSolver:
                                             cones, self._clarabel_settings)
             self._socp[shape] = solver
         else:
-            solver.update(A=a_mat.T.ravel(), b=b_vec)
+            solver.update(A=a_cols.ravel(), b=b_vec)
         solution = solver.solve()
         if str(solution.status) not in ('Solved', 'AlmostSolved'):
             return None
@@ -402,6 +474,47 @@ class TensionSolver:
         if not np.isfinite(tau_arr).all():
             raise ControllerInputError(f'tau={tau_arr} is not finite')
         return jac, tau_arr
+
+    def _check_lists(self, jacobian, tau):
+        """`_check`, also returning A and tau as lists; the finiteness test on their sum (inf
+        or nan in any entry makes it non-finite), `_check`'s own when that fails."""
+        jac = np.asarray(jacobian, dtype=float)
+        tau_arr = np.asarray(tau, dtype=float)
+        if jac.shape != (self.n_joints, self.n_cables) or tau_arr.shape != (self.n_joints,):
+            self._check(jac, tau_arr)
+        rows, tau_list = jac.tolist(), tau_arr.tolist()
+        if not isfinite(sum(map(sum, rows)) + sum(tau_list)):
+            self._check(jac, tau_arr)
+        return jac, tau_arr, rows, tau_list
+
+    def _clip_and_check(self, rows, tau_list, tensions):
+        """Tensions clipped to the bounds, max |A T - tau| and the margin, in plain floats."""
+        t = []
+        margin = float('inf')
+        for x, low, high in zip(tensions, self._lo, self._hi):
+            if x < low:
+                x = low
+            elif x > high:
+                x = high
+            t.append(x)
+            gap = x - low if x - low < high - x else high - x
+            if gap < margin:
+                margin = gap
+        residual = max([abs(sum(map(mul, row, t)) - b) for row, b in zip(rows, tau_list)])
+        return t, residual, margin
+
+    def _result_lists(self, rows, tau_list, tensions, status, start):
+        """`_result` for a polygon solution given as plain floats; None when its residual is
+        above half the tolerance (then A T_bar = tau may not hold: the general path decides,
+        as it did before the residual of T_bar was left out of the split)."""
+        t, residual, margin = self._clip_and_check(rows, tau_list, tensions)
+        if not (residual <= 0.5 * self.residual_tol_nm and isfinite(margin)):
+            return None
+        arr = np.array(t)
+        arr.setflags(write=False)
+        return AllocationResult(tensions_n=arr, feasible=True, residual_nm=residual,
+                                margin_n=margin, method=self.method.value,
+                                solve_time_s=time.perf_counter() - start, status=status)
 
     def _result(self, jac, tau, tensions, feasible, status, start) -> AllocationResult:
         t = np.clip(np.asarray(tensions, dtype=float), self.t_min, self.t_max)
@@ -484,9 +597,9 @@ class TensionAllocator:
         reaction = None
         if self._reaction is not None:
             qd = np.zeros(self.robot.nq) if qd is None else check_vector(qd, self.robot.nq, 'qd')
-            qdd = (self.robot.forward_dynamics(q, qd, tau) if qdd is None
-                   else check_vector(qdd, self.robot.nq, 'qdd'))
-            reaction = self._reaction.reaction_map(q, qd, qdd)
+            qdd = check_vector(self.robot.forward_dynamics(q, qd, tau) if qdd is None else qdd,
+                               self.robot.nq, 'qdd')
+            reaction = self._reaction.reaction_map_checked(q, qd, qdd)   # q checked in allocate
         return self.solver.solve(jac, tau, reaction, defer_nearest=defer_nearest)
 
     def hold(self, q) -> AllocationResult:
@@ -535,20 +648,26 @@ def _chol_solve(gram: list, rhs: list) -> Optional[list]:
 def bounded_least_squares(jacobian: np.ndarray, tau: np.ndarray, t_min: np.ndarray,
                           t_max: np.ndarray, tol: float = 1e-10) -> np.ndarray:
     """argmin ||A T - tau||_2 over t_min <= T <= t_max: the same steps as scipy's
+    `lsq_linear(A, tau, (t_min, t_max), method='bvls')` (see `_bvls`)."""
+    return np.array(_bvls(jacobian, tau, t_min.tolist(), t_max.tolist(), tol))
+
+
+def _bvls(jacobian: np.ndarray, tau: np.ndarray, lo: list, hi: list,
+          tol: float = 1e-10, x0: Optional[list] = None) -> list:
+    """argmin ||A T - tau||_2 over t_min <= T <= t_max: the same steps as scipy's
     `lsq_linear(A, tau, (t_min, t_max), method='bvls')` (Stark-Parker BVLS, its initialisation,
     stopping rules and iteration limit), so the same T, also where the minimiser is not unique.
 
     Written for the few-cable case: every sub-problem is a k x k Cholesky solve in plain floats
     (the Gram matrix of the free columns, or A_F A_F^T for the minimum-norm solution when more
     columns than rows are free) instead of an SVD per step; an ill-conditioned sub-problem goes
-    to numpy's lstsq as in scipy.
+    to numpy's lstsq as in scipy. `x0`: the minimum-norm solution of A T = tau when the caller
+    has it (full row rank), BVLS's first step.
     """
     rows, n = jacobian.shape
     a = jacobian.tolist()
     at = jacobian.T.tolist()
     bl = tau.tolist()
-    lo = t_min.tolist()
-    hi = t_max.tolist()
     gram = (jacobian.T @ jacobian).tolist()
     atb = (jacobian.T @ tau).tolist()
 
@@ -572,9 +691,9 @@ def bounded_least_squares(jacobian: np.ndarray, tau: np.ndarray, t_min: np.ndarr
         r = [sum(map(mul, row, x)) - b for row, b in zip(a, bl)]
         return 0.5 * sum(map(mul, r, r)), [sum(map(mul, col, r)) for col in at]
 
-    x = lsq(list(range(n)), [0.0] * n, rcond=-1)
+    x = lsq(list(range(n)), [0.0] * n, rcond=-1) if x0 is None else list(x0)
     if all(lo[j] <= x[j] <= hi[j] for j in range(n)):
-        return np.array(x)
+        return list(x)
     on_bound = [0] * n
     for j in range(n):
         if x[j] <= lo[j]:
@@ -582,7 +701,8 @@ def bounded_least_squares(jacobian: np.ndarray, tau: np.ndarray, t_min: np.ndarr
         elif x[j] >= hi[j]:
             x[j], on_bound[j] = hi[j], 1
     free = [j for j in range(n) if on_bound[j] == 0]
-    cost, grad = cost_grad(x)
+    if not free:
+        cost, grad = cost_grad(x)
     iteration = 0
     while free:          # initialisation: the free variables' LS solution made feasible
         iteration += 1
@@ -633,4 +753,4 @@ def bounded_least_squares(jacobian: np.ndarray, tau: np.ndarray, t_min: np.ndarr
         opt = optimality(grad)
         if stop:
             break
-    return np.array(x)
+    return x
