@@ -93,7 +93,19 @@ def test_play_loops_as_fast_as_possible_until_stopped(ros, small_bag):
     ros.wait_for(lambda: len(got) >= 3 * N, 60.0, 'three loops')
     assert play.stop(10.0) == 0, play.log()
     seqs = _seqs(got)
-    assert seqs[:3 * N] == list(range(N)) * 3
+    # the first pass whole and in order; then the loop restarts at 0 each time. An endless
+    # fast loop may outrun this process's reader by more than the writer's 1000-sample
+    # history on a busy machine (reliable keep-last, as rosbag2's player): a later sample
+    # can be overwritten before it is delivered, so later passes are checked for order only
+    assert seqs[:N] == list(range(N))
+    passes, start = [], 0
+    for i in range(1, len(seqs) + 1):
+        if i == len(seqs) or seqs[i] <= seqs[i - 1]:
+            passes.append(seqs[start:i])
+            start = i
+    assert len(passes) >= 3, passes
+    for one in passes:
+        assert one == sorted(set(one)) and set(one) <= set(range(N)), one
 
 
 @pytest.mark.ros
