@@ -10,6 +10,9 @@ so the motors can be moved along the circumference, as paper 002 Sec. III-B opti
 cable leaves its motor and passes through the points of `route` in order (eyelets), ending at its
 anchor; its length is the sum of the straight segments (frictionless eyelets). `tension_min_n`
 keeps a cable taut, `tension_max_n` is what its motor and spool can pull (T_max of Eq. 5).
+
+`CableKinematics` evaluates the lengths and the cable Jacobian of a geometry on a pinocchio
+model together, for loops that need both at every cycle (the sim, the allocator).
 """
 from __future__ import annotations
 
@@ -20,12 +23,13 @@ from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 import numpy as np
+import pinocchio as pin
 import yaml
 
 from .errors import GeometryError
 
-__all__ = ['CablePoint', 'Cable', 'ShoulderCuff', 'CableGeometry', 'load_cable_geometry',
-           'parse_cable_geometry']
+__all__ = ['CablePoint', 'Cable', 'ShoulderCuff', 'CableGeometry', 'CableKinematics',
+           'load_cable_geometry', 'parse_cable_geometry']
 
 
 @dataclass(frozen=True)
@@ -200,3 +204,87 @@ def load_cable_geometry(path: str | Path) -> CableGeometry:
     except yaml.YAMLError as err:
         raise GeometryError(f'cable geometry {str(path)!r}: invalid YAML ({err})') from err
     return parse_cable_geometry(data, source=str(path))
+
+
+# column order of [p, p rotated once, p rotated twice]: a x b = a[1,2,0] b[2,0,1] - a[2,0,1] b[1,2,0]
+_ROTATIONS = np.array([0, 1, 2, 1, 2, 0, 2, 0, 1])
+
+
+class CableKinematics:
+    """Cable lengths and cable Jacobian of `geometry` on a pinocchio `model`, in one pass.
+
+    A segment from p_a to p_b (world frame) with unit vector u pulls along the line whose Pluecker
+    wrench is w = [u, p_a x u] = [p_b - p_a, p_a x p_b] / L, the same at both of its ends, so
+    d L / dq = w^T J (masked to the joints that move p_b but not p_a, minus the converse), J the
+    spatial Jacobian in the world frame (pinocchio `data.J`). Every point is a fixed offset in
+    its joint's frame, so all segment ends are one product of a constant matrix with the stacked
+    joint placements: about 20 numpy operations per evaluation, vectorised over the segments
+    (no library computes cable Jacobians; `Robot.cable_jacobian` is the frame-Jacobian form).
+    Holds its own pinocchio Data: one instance per thread.
+    """
+
+    def __init__(self, model: pin.Model, geometry: CableGeometry) -> None:
+        self.model = model
+        self._data = model.createData()
+        points, segments = [], []          # (joint id, position in the joint frame), (a, b, cable)
+        for j, cable in enumerate(geometry.cables):
+            points.append(self._in_joint_frame(geometry.cuff.frame,
+                                               geometry.motor_position(cable.motor)))
+            for point in cable.route:
+                points.append(self._in_joint_frame(point.frame, point.position_m))
+                segments.append((len(points) - 2, len(points) - 1, j))
+        joints = sorted({joint for joint, _ in points if joint != 0})
+        block = {0: 0, **{joint: g for g, joint in enumerate(joints, 1)}}
+        self._blocks = [(joint, slice(4 * g, 4 * g + 4)) for g, joint in enumerate(joints, 1)]
+        # stacked [R^T; t^T] (4, 3) per moving joint after the universe's identity block
+        self._placements = np.zeros((4 * (len(joints) + 1), 3))
+        self._placements[:3] = np.eye(3)
+
+        def homogeneous_row(k: int) -> np.ndarray:
+            joint, position = points[k]
+            row = np.zeros(self._placements.shape[0])
+            row[4 * block[joint]:4 * block[joint] + 3] = position
+            row[4 * block[joint] + 3] = 1.0
+            return row
+
+        def moved_by(k: int) -> np.ndarray:
+            mask = np.zeros(model.nv)
+            for joint in model.supports[points[k][0]]:
+                if joint > 0:
+                    mask[model.idx_vs[joint]] = 1.0
+            return mask
+
+        n_seg = len(segments)
+        self._n_seg = n_seg
+        self._ends = np.array([homogeneous_row(a) for a, _, _ in segments]
+                              + [homogeneous_row(b) for _, b, _ in segments])
+        self._moved = np.array([moved_by(b) - moved_by(a) for a, b, _ in segments])
+        self._seg_sum = np.zeros((len(geometry.cables), n_seg))
+        self._seg_sum[[c for _, _, c in segments], np.arange(n_seg)] = 1.0
+        self._neg_seg_sum = -self._seg_sum
+
+    def _in_joint_frame(self, frame: str, position_m) -> tuple:
+        if not self.model.existFrame(frame):
+            raise GeometryError(f'frame {frame!r} is not in the model {self.model.name!r}')
+        placement = self.model.frames[self.model.getFrameId(frame)]
+        return (int(placement.parentJoint),
+                placement.placement.act(np.asarray(position_m, dtype=float)))
+
+    def lengths_and_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(lengths (m,) [m], jacobian (n, m)) at joint positions q (n,) [rad], not validated.
+
+        joint torque = jacobian @ tensions; jacobian = -(d lengths / dq)^T.
+        """
+        data = self._data
+        pin.computeJointJacobians(self.model, data, q)
+        stacked = self._placements
+        for joint, rows in self._blocks:
+            stacked[rows] = data.oMi[joint].homogeneous[:3].T
+        ends = self._ends @ stacked[:, _ROTATIONS]
+        pa, pb = ends[:self._n_seg], ends[self._n_seg:]
+        seg = pb[:, :3] - pa[:, :3]
+        wrench = np.concatenate((seg, pa[:, 3:6] * pb[:, 6:9] - pa[:, 6:9] * pb[:, 3:6]), axis=1)
+        length = np.sqrt(np.einsum('si,si->s', seg, seg))
+        inverse = np.divide(1.0, length, out=np.zeros(self._n_seg), where=length > 1e-12)
+        jacobian = ((self._neg_seg_sum * inverse) @ (self._moved * (wrench @ data.J))).T
+        return self._seg_sum @ length, jacobian

@@ -31,6 +31,7 @@ from typing import Callable, Optional, Sequence
 
 import numpy as np
 import pinocchio as pin
+from exo_description.cable_geometry import CableKinematics
 from exo_msgs_py.conversions import Level, Status
 
 from .backend import ActuatorCommand, ActuatorSample, Backend, BridgeState
@@ -65,6 +66,11 @@ class SimConfig:
             raise ConfigError(f'sim.profile_acceleration={self.profile_acceleration} must be > 0')
         if not (math.isfinite(self.max_step_s) and self.max_step_s > 0):
             raise ConfigError(f'sim.max_step_s={self.max_step_s} must be > 0')
+
+
+def _clip(x, lo, hi) -> np.ndarray:
+    """np.clip's values (minimum of maximum) without its dispatch overhead (2.5 us vs 1 us)."""
+    return np.minimum(np.maximum(x, lo), hi)
 
 
 def _per_joint(value, n: int, field: str) -> np.ndarray:
@@ -109,6 +115,7 @@ class SimBackend(Backend):
         self._a_max = float(config.profile_acceleration)
         if self.cable_driven:
             self._tension_max = np.asarray(robot.tension_max, dtype=float)
+            self._cable_kinematics = CableKinematics(robot.model, robot.cable_geometry)
         self._damping = _per_joint(config.damping, n, 'damping')
         self._coulomb = _per_joint(config.coulomb, n, 'coulomb')
         w = 2.0 * math.pi * config.servo_hz
@@ -205,8 +212,8 @@ class SimBackend(Backend):
         """cable_jacobian(q) and cable_lengths(q) at the current q, computed once per posture."""
         key = self._q.tobytes()
         if self._cable_cache is None or self._cable_cache[0] != key:
-            self._cable_cache = (key, self.robot.cable_jacobian(self._q),
-                                 self.robot.cable_lengths(self._q))
+            lengths, J = self._cable_kinematics.lengths_and_jacobian(self._q)
+            self._cable_cache = (key, J, lengths)
         return self._cable_cache[1], self._cable_cache[2]
 
     @property
@@ -232,7 +239,8 @@ class SimBackend(Backend):
         values = {'state': self._state.name, 'substeps': str(substeps),
                   'physics_hz': f'{self.config.physics_hz:g}',
                   'lost_time_s': f'{self._lost_s:.3f}'}
-        stops = [self._joint_names[i] for i in np.flatnonzero(self._at_stop)]
+        stops = ([self._joint_names[i] for i in np.flatnonzero(self._at_stop)]
+                 if self._at_stop.any() else [])
         if stops:
             values['at_hard_stop'] = ','.join(stops)
         if self._state is BridgeState.FAULT:
@@ -298,10 +306,10 @@ class SimBackend(Backend):
             M[self._tril] = M.T[self._tril]
         # diagonal of M^-1 (effective inertia per joint) without inverting M: pinocchio's
         # O(n) Minverse algorithm fills the upper triangle of data.Minv
-        m_eff = 1.0 / np.diagonal(pin.computeMinverse(model, data, self._q))
+        m_eff = 1.0 / pin.computeMinverse(model, data, self._q).diagonal()
         if self.cable_driven:
             J = self._cable_terms()[0]
-            self._tension = np.clip(self._cmd.effort, 0.0, self._tension_max)
+            self._tension = _clip(self._cmd.effort, 0.0, self._tension_max)
             tau_cables = J @ self._tension
         q, v = self._q, self._v
         visc = 1.0 / (1.0 + h * self._damping / m_eff)
@@ -315,7 +323,7 @@ class SimBackend(Backend):
             q = q + h * v
             lo, hi = q < self._lower, q > self._upper
             if lo.any() or hi.any():
-                q = np.clip(q, self._lower, self._upper)
+                q = _clip(q, self._lower, self._upper)
                 v = np.where(lo, np.maximum(v, 0.0), np.where(hi, np.minimum(v, 0.0), v))
                 self._at_stop |= lo | hi
         self._q, self._v, self._tau = q, v, tau
@@ -341,21 +349,21 @@ class SimBackend(Backend):
             v_d = cmd.velocity if cmd.velocity is not None else 0.0
             feed_forward = cmd.effort if cmd.effort is not None else 0.0
         if mode == 'effort':
-            return np.clip(feed_forward, -self._effort_max, self._effort_max)
+            return _clip(feed_forward, -self._effort_max, self._effort_max)
         a_max = self._a_max
         if mode == 'position':
             e = q_d - self._q_ref
             shaped = np.sign(e) * np.minimum(np.sqrt(2.0 * a_max * np.abs(e)),
                                              self._w_ref * np.abs(e))
-            v_goal = np.clip(v_d + shaped, -self._slew, self._slew)
+            v_goal = _clip(v_d + shaped, -self._slew, self._slew)
         else:
-            v_goal = np.clip(v_d, -self._slew, self._slew)
-        a_ref = np.clip((v_goal - self._v_ref) / h, -a_max, a_max)
+            v_goal = _clip(v_d, -self._slew, self._slew)
+        a_ref = _clip((v_goal - self._v_ref) / h, -a_max, a_max)
         self._v_ref = self._v_ref + a_ref * h
         q_ref = self._q_ref + self._v_ref * h
         clipped = (q_ref < self._lower) | (q_ref > self._upper)
         if clipped.any():
-            q_ref = np.clip(q_ref, self._lower, self._upper)
+            q_ref = _clip(q_ref, self._lower, self._upper)
             self._v_ref = np.where(clipped, 0.0, self._v_ref)
             a_ref = np.where(clipped, 0.0, a_ref)
         self._q_ref = q_ref
@@ -364,7 +372,7 @@ class SimBackend(Backend):
         tau = M @ acc + feed_forward
         unsaturated = np.abs(tau) < self._effort_max
         self._integral = self._integral + np.where(unsaturated, err * h, 0.0)
-        return np.clip(tau, -self._effort_max, self._effort_max)
+        return _clip(tau, -self._effort_max, self._effort_max)
 
     def _restart_reference(self) -> None:
         """Servo reference at the measured state, integral preset to carry gravity (bumpless).
