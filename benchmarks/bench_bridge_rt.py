@@ -1,9 +1,10 @@
 """hardware_bridge cycle lateness: sim and CAN (six emulated EPOS4 at 500 Hz), quiet and under
 two CPU hogs, each with and without real-time priority (exo_msgs_py.realtime).
 
-Each configuration runs the real HardwareBridge node (rclpy, its own process, a private ROS
-domain on LOCALHOST) for `--seconds` after start-up and records the start time of every bridge
-cycle; in mode can also the CAN cycle thread's own lateness (SYNC deadlines). A cycle is late
+Each backend and load runs the real HardwareBridge node (rclpy, its own process, a private ROS
+domain on LOCALHOST) and records the start time of every bridge cycle for `--seconds`, first
+with normal scheduling (after 1 s of start-up), then in the same process with real-time priority
+(after 0.3 s at that priority); in mode can also the CAN cycle thread's own lateness (SYNC deadlines). A cycle is late
 when it starts more than half a period after the previous one's slot (interval > 1.5 periods,
 the bridge's own `late_cycles` rule). The hogs are two `python3 -c 'while True: pass'`
 processes started and killed by this benchmark (2 cores here: they take both).
@@ -29,7 +30,8 @@ CHILD = r'''
 import json, os, sys, time
 import rclpy
 from exo_msgs_py import realtime
-kind, rate_hz, seconds, priority, channel = sys.argv[1], float(sys.argv[2]), float(sys.argv[3]), int(sys.argv[4]), sys.argv[5]
+kind, rate_hz, seconds, channel = sys.argv[1], float(sys.argv[2]), float(sys.argv[3]), sys.argv[5]
+priorities = [int(p) for p in sys.argv[4].split(',')]
 period = 1.0 / rate_hz
 starts = []
 if kind == 'baseline':
@@ -40,7 +42,7 @@ if kind == 'baseline':
 else:
     from exo_hardware.nodes.hardware_bridge import HardwareBridge
     args = ['--ros-args', '-p', 'robot:=industrial6', '-p', f'rate_hz:={rate_hz}',
-            '-p', 'diagnostics_period:=1.0', '-p', f'realtime_priority:={priority}']
+            '-p', 'diagnostics_period:=1.0', '-p', 'realtime_priority:=0']
     if kind == 'can':
         args += ['-p', 'mode:=can', '-p', 'emulate:=true', '-p', 'can.mode:=CST',
                  '-p', f'can.channel:={channel}', '-p', 'can.heartbeat_ms:=100']
@@ -53,34 +55,38 @@ else:
         cycle()
     node._timers[0].callback = timed
     can_stats = getattr(node.backend, 'stats', None)
-text = realtime.apply(priority)
-deadline = time.monotonic() + 1.0                      # settle
-while time.monotonic() < deadline:
-    rclpy.spin_once(node, timeout_sec=0.01)
-starts.clear()
-if can_stats is not None:
-    can_stats.lateness_s.clear(); can_stats.record = True
-deadline = time.monotonic() + seconds
-while time.monotonic() < deadline:
-    rclpy.spin_once(node, timeout_sec=0.01)
-can_late = list(can_stats.lateness_s) if can_stats is not None else []
-if can_stats is not None:
-    can_stats.record = False
-print(json.dumps({'starts': starts, 'can_lateness': can_late, 'realtime': text}), flush=True)
+results = []
+for i, priority in enumerate(priorities):
+    text = realtime.apply(priority)
+    deadline = time.monotonic() + (1.0 if i == 0 else 0.3)      # settle
+    while time.monotonic() < deadline:
+        rclpy.spin_once(node, timeout_sec=0.01)
+    starts.clear()
+    if can_stats is not None:
+        can_stats.lateness_s.clear(); can_stats.record = True
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        rclpy.spin_once(node, timeout_sec=0.01)
+    can_late = list(can_stats.lateness_s) if can_stats is not None else []
+    if can_stats is not None:
+        can_stats.record = False
+    results.append({'starts': list(starts), 'can_lateness': can_late, 'realtime': text})
+print(json.dumps(results), flush=True)
 if kind != 'baseline':
     node.destroy_node()
 rclpy.try_shutdown()
 '''
 
 
-def run(kind: str, rate_hz: float, seconds: float, priority: int, domain: int) -> dict:
+def run(kind: str, rate_hz: float, seconds: float, priorities: list, domain: int) -> list:
+    """One process of `kind`: a result per priority, measured in turn (0 first = normal)."""
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', ROS_DOMAIN_ID=str(domain))
     env.setdefault('RMW_IMPLEMENTATION', 'rmw_fastrtps_cpp')
     channel = f'bench_rt_{os.getpid()}_{domain}'
     out = subprocess.run([sys.executable, '-c', CHILD, kind, str(rate_hz), str(seconds),
-                          str(priority), channel], capture_output=True, text=True, env=env,
-                         timeout=seconds + 60)
-    lines = [l for l in out.stdout.splitlines() if l.startswith('{')]
+                          ','.join(str(p) for p in priorities), channel], capture_output=True,
+                         text=True, env=env, timeout=len(priorities) * seconds + 60)
+    lines = [l for l in out.stdout.splitlines() if l.startswith('[')]
     if out.returncode != 0 or not lines:
         raise RuntimeError(f'{kind} run failed ({out.returncode}):\n{out.stderr[-3000:]}')
     return json.loads(lines[-1])
@@ -134,7 +140,7 @@ def main() -> int:
     period = 1.0 / args.rate_hz
     domain = 100 + os.getpid() % 90
     t0 = time.monotonic()
-    base = figures(run('baseline', args.rate_hz, args.seconds, 0, domain)['starts'], period)
+    base = figures(run('baseline', args.rate_hz, args.seconds, [0], domain)[0]['starts'], period)
     print(f'bridge cycle lateness at {args.rate_hz:g} Hz, {args.seconds:g} s per row; '
           f'baseline (empty rclpy timer, quiet, normal scheduling): late '
           f'{base["late"]:.2%}, p99 {base["p99_ms"]:.2f} ms, max {base["max_ms"]:.2f} ms',
@@ -145,12 +151,13 @@ def main() -> int:
     rows = []
     for kind in ('sim', 'can'):
         for load in ('quiet', 'hogs'):
-            for prio in (0, args.priority):
-                if load == 'hogs':
-                    with Hogs():
-                        r = run(kind, args.rate_hz, args.seconds, prio, domain)
-                else:
-                    r = run(kind, args.rate_hz, args.seconds, prio, domain)
+            prios = [0, args.priority]
+            if load == 'hogs':
+                with Hogs():
+                    results = run(kind, args.rate_hz, args.seconds, prios, domain)
+            else:
+                results = run(kind, args.rate_hz, args.seconds, prios, domain)
+            for prio, r in zip(prios, results):
                 f = figures(r['starts'], period)
                 c = lateness_figures(r['can_lateness'], period)
                 rt = 'off' if prio == 0 else (f'FIFO {prio}' if r['realtime'].startswith(
