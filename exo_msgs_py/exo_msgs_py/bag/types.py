@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import functools
 import importlib
+import struct
 from typing import Sequence
 
 import numpy as np
@@ -10,6 +11,7 @@ import numpy as np
 from rosbags.typesys import Stores, get_typestore
 
 from ..conversions import check_names, check_vector
+from ..errors import MessageError
 from .errors import UnknownTypeError
 
 __all__ = ['typestore', 'message_definition', 'message_class', 'joint_state_cdr']
@@ -45,22 +47,56 @@ def message_class(msgtype: str):
 
 def joint_state_cdr(names: Sequence[str], position=None, velocity=None, effort=None,
                     stamp_ns: int = 0, frame_id: str = '') -> bytes:
-    """A validated sensor_msgs/JointState as CDR bytes (rosbags serializer: exact length).
+    """A validated sensor_msgs/JointState as CDR bytes (little endian, exact length).
 
-    (rclpy's `serialize_message` pads its buffer beyond the CDR end, which rosbags' strict
-    reader rejects, so bags written by the suite use this serializer.)
+    The same bytes as rosbags' serializer (rclpy's `serialize_message` pads its buffer beyond
+    the CDR end, which rosbags' strict reader rejects), packed directly: about 4 us instead of
+    20 us through rosbags' message objects, which matters to the offline replay (two per tick).
     """
-    store = typestore()
-    check_names(names, None)
-    empty = np.empty(0, dtype=np.float64)
-    fields = {}
-    for name, values in (('position', position), ('velocity', velocity), ('effort', effort)):
-        fields[name] = (empty if values is None
-                        else np.ascontiguousarray(check_vector(values, len(names), name),
-                                                  dtype=np.float64))
+    block = _name_block(names)
     sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)
-    header = store.types['std_msgs/msg/Header'](
-        stamp=store.types['builtin_interfaces/msg/Time'](sec=sec, nanosec=nanosec),
-        frame_id=frame_id)
-    msg = store.types['sensor_msgs/msg/JointState'](header=header, name=list(names), **fields)
-    return bytes(store.serialize_cdr(msg, 'sensor_msgs/msg/JointState'))
+    frame = frame_id.encode()
+    out = bytearray(_CDR_LE)
+    out += _STAMP_LEN.pack(sec, nanosec, len(frame) + 1)
+    out += frame
+    out += b'\0' * (4 - len(frame) % 4)           # the terminating NUL, then pad to 4
+    out += block
+    n = len(names)
+    for name, values in (('position', position), ('velocity', velocity), ('effort', effort)):
+        if values is None:
+            out += _ZERO_COUNT
+            continue
+        arr = np.asarray(values, dtype=float)
+        if arr.shape != (n,) or not np.isfinite(arr).all():
+            arr = check_vector(values, n, name)        # raises its MessageError
+        out += _COUNT.pack(n)
+        if n and (len(out) - 4) % 8:
+            out += b'\0\0\0\0'
+        out += arr.astype('<f8', copy=False).tobytes()
+    return bytes(out)
+
+
+_CDR_LE = b'\x00\x01\x00\x00'
+_STAMP_LEN = struct.Struct('<iII')
+_COUNT = struct.Struct('<I')
+_ZERO_COUNT = _COUNT.pack(0)
+
+
+@functools.lru_cache(maxsize=64)
+def _name_block_of(names: tuple) -> bytes:
+    check_names(names, None)
+    if not all(isinstance(name, str) for name in names):
+        raise MessageError('name', f'joint names must be strings: {list(names)}')
+    out = bytearray(_COUNT.pack(len(names)))
+    for name in names:
+        raw = name.encode()
+        out += _COUNT.pack(len(raw) + 1) + raw + b'\0' * (4 - len(raw) % 4)
+    return bytes(out)
+
+
+def _name_block(names: Sequence[str]) -> bytes:
+    """The CDR of the `name` sequence (count, then each string 4-aligned), validated once."""
+    try:
+        return _name_block_of(tuple(names))
+    except TypeError as err:           # unhashable names: never valid
+        raise MessageError('name', f'joint names must be strings: {list(names)}') from err

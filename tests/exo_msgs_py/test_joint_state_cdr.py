@@ -1,0 +1,54 @@
+"""joint_state_cdr packs the same bytes as rosbags' serializer and validates as before."""
+import numpy as np
+import pytest
+
+from exo_msgs_py.bag.types import joint_state_cdr, typestore
+from exo_msgs_py.errors import MessageError
+
+
+def _rosbags_cdr(names, position, velocity, effort, stamp_ns, frame_id):
+    store = typestore()
+    T = store.types
+    sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)
+    empty = np.empty(0)
+    msg = T['sensor_msgs/msg/JointState'](
+        header=T['std_msgs/msg/Header'](stamp=T['builtin_interfaces/msg/Time'](
+            sec=sec, nanosec=nanosec), frame_id=frame_id),
+        name=list(names),
+        **{f: empty if v is None else np.asarray(v, dtype=np.float64)
+           for f, v in (('position', position), ('velocity', velocity), ('effort', effort))})
+    return bytes(store.serialize_cdr(msg, 'sensor_msgs/msg/JointState'))
+
+
+def test_bytes_equal_rosbags_on_random_messages():
+    rng = np.random.default_rng(41)
+    letters = list('abcdefghij_') + ['\u00e9', '\u03c9']
+    for _ in range(3000):
+        n = int(rng.integers(1, 8))
+        names = tuple(''.join(rng.choice(letters, size=int(rng.integers(1, 12))))
+                      + str(i) for i in range(n))
+        frame_id = ''.join(rng.choice(letters, size=int(rng.integers(0, 9))))
+        fields = [None if rng.random() < 0.3 else rng.normal(size=n) * 10.0 ** rng.integers(-3, 4)
+                  for _ in range(3)]
+        stamp_ns = int(rng.integers(0, 2 ** 31 * 10 ** 9)) if rng.random() < 0.9 else 0
+        got = joint_state_cdr(names, *fields, stamp_ns=stamp_ns, frame_id=frame_id)
+        assert got == _rosbags_cdr(names, *fields, stamp_ns, frame_id)
+        back = typestore().deserialize_cdr(got, 'sensor_msgs/msg/JointState')
+        assert back.name == list(names) and back.header.frame_id == frame_id
+        for f, v in zip(('position', 'velocity', 'effort'), fields):
+            np.testing.assert_array_equal(getattr(back, f), np.empty(0) if v is None else v)
+
+
+def test_a_list_of_names_and_lists_of_values_are_taken():
+    got = joint_state_cdr(['a', 'b'], [1, 2], None, (0.5, -0.5), stamp_ns=3)
+    assert got == _rosbags_cdr(('a', 'b'), [1.0, 2.0], None, [0.5, -0.5], 3, '')
+
+
+@pytest.mark.parametrize('names, values, field', [
+    ((), None, 'name'), (('a', 'a'), None, 'name[1]'), (('a', 'b'), [1.0], 'position'),
+    (('a', 'b'), [1.0, float('nan')], 'position[1]'), (('a', 3), None, 'name'),
+    ([['a'], 'b'], None, 'name')])
+def test_invalid_commands_raise_message_error(names, values, field):
+    with pytest.raises(MessageError) as err:
+        joint_state_cdr(names, values)
+    assert err.value.field == field
