@@ -26,7 +26,7 @@ from rosbags.serde import SerdeError
 from exo_description.model import load_robot
 from exo_msgs_py.bag.errors import BagError, TopicNotFoundError
 from exo_msgs_py.bag.info import bag_info, read_messages
-from exo_msgs_py.bag.types import joint_state_cdr, typestore
+from exo_msgs_py.bag.types import joint_state_arrays_from_cdr, joint_state_cdr, typestore
 from exo_msgs_py.bag.writer import BagWriter
 from exo_msgs_py.conversions import (JointStateArrays, TrajectoryArrays, joint_state_to_arrays,
                                      point_stamped_to_array, trajectory_to_arrays)
@@ -166,14 +166,19 @@ def replay_bag(bag: Path | str, output: Path | str, controller: ReplayController
             result.inputs[topic] += 1
             is_state = topic == topics.joint_states
             try:
-                msg = deserialize(data, expected[topic])
                 if is_state:
-                    controller.on_joint_state(joint_state_to_arrays(msg, joint_names), t_s)
+                    state = joint_state_arrays_from_cdr(data, joint_names)
+                    if state is None:              # not a clean message: decode and check it all
+                        state = joint_state_to_arrays(deserialize(data, expected[topic]),
+                                                      joint_names)
+                    controller.on_joint_state(state, t_s)
                 elif topic == topics.joint_trajectory:
+                    msg = deserialize(data, expected[topic])
                     traj = trajectory_to_arrays(msg, joint_names)
                     start_s = (traj.stamp_ns - base_ns) * 1e-9 if traj.stamp_ns else t_s
                     controller.on_trajectory(traj, start_s, t_s)
                 else:
+                    msg = deserialize(data, expected[topic])
                     controller.on_goal_point(point_stamped_to_array(msg), t_s)
             except (MessageError, SerdeError) as err:
                 result.rejected += 1

@@ -52,3 +52,50 @@ def test_invalid_commands_raise_message_error(names, values, field):
     with pytest.raises(MessageError) as err:
         joint_state_cdr(names, values)
     assert err.value.field == field
+
+
+def _full_path(data, names):
+    from exo_msgs_py.conversions import joint_state_to_arrays
+    try:
+        return joint_state_to_arrays(typestore().deserialize_cdr(data, 'sensor_msgs/msg/JointState'),
+                                     names)
+    except Exception as err:  # noqa: BLE001 - the outcome compared is "rejected"
+        return err
+
+
+def test_fast_decode_equals_rosbags_plus_conversion_or_defers_to_it():
+    """On valid, reordered, partial and byte-mutated messages the fast path returns exactly what
+    the full path returns, or None (then the full path decides, errors included)."""
+    from exo_msgs_py.bag.types import joint_state_arrays_from_cdr
+    rng = np.random.default_rng(42)
+    expected = ('shoulder_flexion', 'shoulder_abduction', 'shoulder_rotation', 'elbow_flexion')
+    fast = 0
+    for k in range(4000):
+        names = list(expected)
+        if k % 10 == 1:
+            rng.shuffle(names)
+        fields = [rng.normal(size=4) if rng.random() < 0.7 else None for _ in range(3)]
+        if k % 13 == 2:
+            fields[1] = np.array([1.0, np.inf, 0.0, 0.0])
+        data = bytearray(_rosbags_cdr(names, *fields, int(rng.integers(0, 2 ** 60)),
+                                      'base_link' * int(rng.integers(0, 2))))
+        if k % 3 == 0:
+            for _ in range(int(rng.integers(1, 4))):
+                data[int(rng.integers(0, len(data)))] = int(rng.integers(0, 256))
+        if k % 17 == 0:
+            data += b'\0' * int(rng.integers(1, 9))
+        data = bytes(data)
+        got = joint_state_arrays_from_cdr(data, expected)
+        ref = _full_path(data, expected)
+        if got is None:
+            continue
+        fast += 1
+        assert not isinstance(ref, Exception), (k, ref)
+        assert got.names == ref.names and got.stamp_ns == ref.stamp_ns
+        for f in ('position', 'velocity', 'effort'):
+            a, b = getattr(got, f), getattr(ref, f)
+            assert (a is None) == (b is None)
+            if a is not None:
+                assert a.dtype == b.dtype and a.flags.writeable
+                np.testing.assert_array_equal(a, b)
+    assert fast > 1500

@@ -4,17 +4,18 @@ from __future__ import annotations
 import functools
 import importlib
 import struct
-from typing import Sequence
+from typing import Optional, Sequence
 
 import numpy as np
 
 from rosbags.typesys import Stores, get_typestore
 
-from ..conversions import check_names, check_vector
+from ..conversions import JointStateArrays, check_names, check_vector
 from ..errors import MessageError
 from .errors import UnknownTypeError
 
-__all__ = ['typestore', 'message_definition', 'message_class', 'joint_state_cdr']
+__all__ = ['typestore', 'message_definition', 'message_class', 'joint_state_cdr',
+           'joint_state_arrays_from_cdr']
 
 
 @functools.lru_cache(maxsize=1)
@@ -74,6 +75,51 @@ def joint_state_cdr(names: Sequence[str], position=None, velocity=None, effort=N
             out += b'\0\0\0\0'
         out += arr.astype('<f8', copy=False).tobytes()
     return bytes(out)
+
+
+def joint_state_arrays_from_cdr(data: bytes, expected_names: Sequence[str]
+                                ) -> Optional[JointStateArrays]:
+    """`joint_state_to_arrays(deserialized data, expected_names)` of a clean message, else None.
+
+    Clean: little-endian CDR, `name` exactly `expected_names` in that order, position given and
+    every array empty or one finite value per name. Then the fields are read in place (4 us
+    instead of 21 us through rosbags' message objects and the checks); for anything else the
+    caller takes that full path, which accepts or rejects it with its own errors.
+    """
+    try:
+        if data[:4] != _CDR_LE:
+            return None
+        sec, nanosec, frame_len = _STAMP_LEN.unpack_from(data, 4)
+        end = 16 + frame_len
+        if frame_len == 0 or data[end - 1] != 0:
+            return None
+        bytes(data[16:end - 1]).decode()
+        pos = 4 + ((end - 4 + 3) & ~3)
+        block = _name_block(expected_names)
+        if data[pos:pos + len(block)] != block:
+            return None
+        pos += len(block)
+        n = len(expected_names)
+        fields = []
+        for _ in range(3):
+            (count,) = _COUNT.unpack_from(data, pos)
+            pos += 4
+            if count == 0:
+                fields.append(None)
+                continue
+            if count != n:
+                return None
+            pos += (pos - 4) % 8
+            fields.append(np.frombuffer(data, '<f8', n, pos).astype(float))
+            pos += 8 * n
+        if fields[0] is None or not 0 <= len(data) - pos <= 3:
+            return None
+        if not all(np.isfinite(f).all() for f in fields if f is not None):
+            return None
+    except (struct.error, ValueError, MessageError, IndexError):
+        return None
+    return JointStateArrays(names=tuple(expected_names), position=fields[0], velocity=fields[1],
+                            effort=fields[2], stamp_ns=int(sec) * 1_000_000_000 + int(nanosec))
 
 
 _CDR_LE = b'\x00\x01\x00\x00'
