@@ -8,7 +8,8 @@ paper 000: the six matrices of Eq. 1 multiplied out, the Jacobian by forward fin
 (Sec. 2.1, with the masses documented in industrial6.urdf). Both run in the same process on the
 same configurations (a new q every call, so no cache helps). Prints median and p99 per call [us]
 and the ratio naive / suite, and the largest difference between the two results. A second part
-times cable4's cable_lengths + analytic cable_jacobian against lengths + finite differences.
+times cable4's cable_lengths + analytic cable_jacobian against lengths + finite differences and
+against the one-pass `CableKinematics` (lengths and Jacobian together, as the sim uses them).
 
 Usage: python benchmarks/bench_models.py [--calls 3000]
 """
@@ -21,6 +22,7 @@ import time
 import numpy as np
 
 from exo_description import load_robot
+from exo_description.cable_geometry import CableKinematics
 
 D3, D5, A6 = 0.3109, 0.2635, 0.1
 M, LC, G = (3.0, 2.0, 1.0), (0.10, 0.08, 0.04), 9.81
@@ -123,17 +125,28 @@ def naive_cable_jacobian(robot, q: np.ndarray, h: float = 1e-7) -> np.ndarray:
 
 
 def cable_section(calls: int) -> None:
-    """cable4: cable_lengths + analytic cable_jacobian vs lengths + finite differences."""
+    """cable4: cable_lengths + analytic cable_jacobian vs lengths + finite differences, and the
+    one-pass CableKinematics the sim uses."""
     robot = load_robot('cable4')
     rng = np.random.default_rng(1)
     qs = rng.uniform(robot.lower, robot.upper, size=(calls, robot.nq))
     worst = max(float(np.max(np.abs(robot.cable_jacobian(q) - naive_cable_jacobian(robot, q))))
                 for q in qs[:100])
-    suite = _time(lambda q: (robot.cable_lengths(q), robot.cable_jacobian(q)), qs)
+    kin = CableKinematics(robot.model, robot.cable_geometry)
+    one_pass_diff = max(float(np.max(np.abs(kin.lengths_and_jacobian(q)[1]
+                                            - robot.cable_jacobian(q)))) for q in qs[:100])
+    suite, one_pass = np.empty(len(qs)), np.empty(len(qs))
+    for k, q in enumerate(qs):           # interleaved, so both see the same machine
+        suite[k] = _time(lambda q: (robot.cable_lengths(q), robot.cable_jacobian(q)), [q])[0]
+        one_pass[k] = _time(kin.lengths_and_jacobian, [q])[0]
     naive = _time(lambda q: (robot.cable_lengths(q), naive_cable_jacobian(robot, q)), qs)
     print(f'cable4 cable_lengths + cable_jacobian, {calls} calls, a new q each call')
     print(f'  suite (analytic)        median {np.median(suite):8.1f} us   '
           f'p99 {np.percentile(suite, 99):8.1f} us')
+    print(f'  one pass (CableKinematics, the sim) median {np.median(one_pass):6.1f} us   '
+          f'p99 {np.percentile(one_pass, 99):8.1f} us; ratio suite / one pass '
+          f'{np.median(suite) / np.median(one_pass):.1f} x, max |difference| '
+          f'{one_pass_diff:.1e} m/rad')
     print(f'  finite differences      median {np.median(naive):8.1f} us   '
           f'p99 {np.percentile(naive, 99):8.1f} us')
     print(f'  ratio fd / suite        median {np.median(naive) / np.median(suite):8.1f} x')
