@@ -19,13 +19,13 @@ BUDGET_S = 180.0
 # take at most about 20 s; the soak variant (`run_all.py --soak`) drops these arguments and
 # passes --soak instead.
 BENCHES = [
-    ('bench_bags.py', ['--seconds', '8']),
+    ('bench_bags.py', ['--seconds', '5']),
     ('bench_cables.py', []),
-    ('bench_can.py', ['--seconds', '8']),
+    ('bench_can.py', ['--seconds', '5']),
     ('bench_controllers.py', []),
     ('bench_models.py', ['--calls', '1500']),
     ('bench_planner.py', []),
-    ('bench_sim.py', ['--seconds', '4']),
+    ('bench_sim.py', ['--seconds', '3']),
     ('bench_loop_margin.py', ['--iterations', '2', '--max-delay', '0.08']),
     ('bench_bridge_rt.py', ['--seconds', '1']),
     ('bench_dds_repair.py', ['--trials', '3']),
