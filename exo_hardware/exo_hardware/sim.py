@@ -108,6 +108,7 @@ class SimBackend(Backend):
             frozenset({'position', 'velocity', 'effort'})
         self._lower = np.asarray(robot.lower, dtype=float)
         self._upper = np.asarray(robot.upper, dtype=float)
+        self._lower_list, self._upper_list = self._lower.tolist(), self._upper.tolist()
         eff = np.asarray(robot.effort_limit, dtype=float)
         self._effort_max = np.where(eff > 0, eff, np.inf)
         vel = np.asarray(robot.velocity_limit, dtype=float)
@@ -312,21 +313,29 @@ class SimBackend(Backend):
             self._tension = _clip(self._cmd.effort, 0.0, self._tension_max)
             tau_cables = J @ self._tension
         q, v = self._q, self._v
-        visc = 1.0 / (1.0 + h * self._damping / m_eff)
-        dv_coulomb = h * self._coulomb / m_eff
-        self._at_stop = np.zeros(self._n, dtype=bool)
+        visc = (1.0 / (1.0 + h * self._damping / m_eff)).tolist()
+        dv_coulomb = (h * self._coulomb / m_eff).tolist()
+        lower, upper = self._lower_list, self._upper_list
+        q_f, v_f = q.tolist(), v.tolist()
+        at_stop = [False] * self._n
+        # per joint in plain floats: the same IEEE operations as numpy's elementwise ones (so the
+        # same bits), without numpy's per-call overhead on 4-7 element vectors (7 vs 18 us for
+        # two substeps of cable4)
         for _ in range(n_sub):
             tau = tau_cables if self.cable_driven else self._servo(q, v, M, h)
-            a = pin.aba(model, data, q, v, tau)
-            v = (v + h * a) * visc
-            v = np.where(np.abs(v) <= dv_coulomb, 0.0, v - np.sign(v) * dv_coulomb)
-            q = q + h * v
-            lo, hi = q < self._lower, q > self._upper
-            if lo.any() or hi.any():
-                q = _clip(q, self._lower, self._upper)
-                v = np.where(lo, np.maximum(v, 0.0), np.where(hi, np.minimum(v, 0.0), v))
-                self._at_stop |= lo | hi
+            a = pin.aba(model, data, q, v, tau).tolist()
+            for i in range(self._n):
+                v_i = (v_f[i] + h * a[i]) * visc[i]
+                v_i = 0.0 if abs(v_i) <= dv_coulomb[i] else v_i - math.copysign(dv_coulomb[i], v_i)
+                q_i = q_f[i] + h * v_i
+                if q_i < lower[i]:
+                    q_i, v_i, at_stop[i] = lower[i], max(v_i, 0.0), True
+                elif q_i > upper[i]:
+                    q_i, v_i, at_stop[i] = upper[i], min(v_i, 0.0), True
+                q_f[i], v_f[i] = q_i, v_i
+            q, v = np.array(q_f), np.array(v_f)
         self._q, self._v, self._tau = q, v, tau
+        self._at_stop = np.array(at_stop)
         return n_sub
 
     def _servo(self, q: np.ndarray, v: np.ndarray, M: np.ndarray, h: float) -> np.ndarray:
