@@ -6,7 +6,9 @@ read. The cycles run on absolute deadlines (k * period, no skipping), so a stall
 steps and a lower achieved rate. Baseline measured in the same run: the same loop with an empty
 body (what the timer and this VM give at 1 kHz without physics).
 
-Target: the cycle cost median at most 40 % of the period for every robot (PASS/FAIL).
+Target: the cycle cost median at most 40 % of the period for every robot (PASS/FAIL). The cost
+is wall time; the thread's CPU time per cycle is printed beside it (wall well above CPU: the
+machine was busy with other processes during the run).
 
 Usage: python benchmarks/bench_sim.py [--seconds 5] [--rate-hz 1000] [--robot rehab4 ...] [--soak]
 (--soak: 60 s per run)
@@ -31,6 +33,7 @@ def run_loop(body, rate_hz: float, seconds: float) -> dict:
     n = int(round(seconds * rate_hz))
     starts = np.empty(n)
     costs = np.empty(n)
+    cpu = np.empty(n)
     t0 = time.monotonic() + 0.01
     for k in range(n):
         deadline = t0 + k * period
@@ -41,8 +44,10 @@ def run_loop(body, rate_hz: float, seconds: float) -> dict:
             if deadline - now > 0.002:
                 time.sleep(deadline - now - 0.001)
         starts[k] = now
+        cpu0 = time.thread_time()
         body(now)
         costs[k] = time.monotonic() - now
+        cpu[k] = time.thread_time() - cpu0
     elapsed = time.monotonic() - t0
     lateness = starts - (t0 + np.arange(n) * period)
     late = lateness > period
@@ -54,6 +59,7 @@ def run_loop(body, rate_hz: float, seconds: float) -> dict:
             'late': int(late.sum()), 'longest_late_streak': best,
             'cost_median_us': float(np.median(costs) * 1e6),
             'cost_p99_us': float(np.percentile(costs, 99) * 1e6),
+            'cpu_median_us': float(np.median(cpu) * 1e6),
             'lateness_p99_ms': float(np.percentile(lateness, 99) * 1e3),
             'lateness_max_ms': float(lateness.max() * 1e3)}
 
@@ -110,8 +116,8 @@ def main() -> None:
               f'{res["longest_late_streak"]}), cycle cost median {res["cost_median_us"]:.0f} us '
               f'p99 {res["cost_p99_us"]:.0f} us '
               f'({res["cost_median_us"] * args.rate_hz / 1e4:.1f} % '
-              f'of the period), lateness p99 {res["lateness_p99_ms"]:.2f} ms '
-              f'max {res["lateness_max_ms"]:.1f} ms')
+              f'of the period; CPU of this thread median {res["cpu_median_us"]:.0f} us), '
+              f'lateness p99 {res["lateness_p99_ms"]:.2f} ms max {res["lateness_max_ms"]:.1f} ms')
         share = res['cost_median_us'] * args.rate_hz / 1e4
         print(f'  sim {name}: target cycle cost median <= 40 % of the period: '
               f'{"PASS" if share <= 40.0 else "FAIL"} ({share:.1f} %)')
