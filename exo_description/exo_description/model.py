@@ -24,7 +24,7 @@ from typing import Any, Optional, Sequence
 import numpy as np
 import pinocchio as pin
 
-from .cable_geometry import CableGeometry, load_cable_geometry
+from .cable_geometry import CableGeometry, CableKinematics, load_cable_geometry
 from .errors import ModelError
 
 __all__ = ['Robot', 'load_robot', 'robot_names', 'package_path']
@@ -141,16 +141,6 @@ def _locked(method):
         with self._lock:
             return method(self, *args, **kwargs)
     return wrapper
-
-
-_LEVI_CIVITA = np.zeros((3, 3, 3))
-_LEVI_CIVITA[0, 1, 2] = _LEVI_CIVITA[1, 2, 0] = _LEVI_CIVITA[2, 0, 1] = 1.0
-_LEVI_CIVITA[0, 2, 1] = _LEVI_CIVITA[2, 1, 0] = _LEVI_CIVITA[1, 0, 2] = -1.0
-
-
-def _cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise a x b for (k, 3) arrays (np.cross is slow on small arrays)."""
-    return np.einsum('ijk,sj,sk->si', _LEVI_CIVITA, a, b)
 
 
 class Robot:
@@ -421,21 +411,12 @@ class Robot:
         self._point_slot = np.array(point_slot)
         self._point_local = np.array(point_local)
         self._cable_first = cable_first
-        self._seg_a, self._seg_b = np.array(seg_a), np.array(seg_b)
-        # (m, segments) 0/1 matrix summing segments into cables
-        n_seg, n_frames, n_cables = len(seg_a), len(frame_ids), len(geom.cables)
-        self._seg_sum = np.zeros((n_cables, n_seg))
-        self._seg_sum[seg_cable, np.arange(n_seg)] = 1.0
+        n_frames = len(frame_ids)
         # points grouped by frame: local positions (k, 3) and where they go in the flat list
         slots = np.array(point_slot)
         self._frame_points = [(np.flatnonzero(slots == i), self._point_local[slots == i])
                               for i in range(n_frames)]
-        # 0/1 maps from a segment's end to the (cable, frame) it pulls on, for the Jacobian
-        self._end_b = np.zeros((n_cables * n_frames, n_seg))
-        self._end_a = np.zeros((n_cables * n_frames, n_seg))
-        for k in range(n_seg):
-            self._end_b[seg_cable[k] * n_frames + point_slot[seg_b[k]], k] = 1.0
-            self._end_a[seg_cable[k] * n_frames + point_slot[seg_a[k]], k] = 1.0
+        self._cable_kinematics = CableKinematics(self.model, geom)
 
     def _require_cables(self) -> None:
         if self.cable_geometry is None:
@@ -465,35 +446,14 @@ class Robot:
     def cable_lengths(self, q: Any) -> np.ndarray:
         """Cable lengths (m,) [m]: sum of the straight segments motor -> eyelets -> anchor."""
         self._require_cables()
-        points, _ = self._cable_world_points(self.check_q(q))
-        seg = points[self._seg_b] - points[self._seg_a]
-        return self._seg_sum @ np.sqrt(np.einsum('si,si->s', seg, seg))
+        return self._cable_kinematics.lengths_and_jacobian(self.check_q(q))[0]
 
     @_locked
     def cable_jacobian(self, q: Any) -> np.ndarray:
-        """(n, m): joint torque = cable_jacobian(q) @ tensions; equals -(d lengths / dq)^T.
-
-        d L / dq = sum over segments of u_k^T (J_{k+1} - J_k), u_k the unit vector from point k
-        to point k+1 and J_k the (3, n) Jacobian of point k: its frame's linear Jacobian plus
-        omega x (p_k - frame origin) for every joint column.
-        """
+        """(n, m): joint torque = cable_jacobian(q) @ tensions; equals -(d lengths / dq)^T
+        (`cable_geometry.CableKinematics`)."""
         self._require_cables()
-        q = self.check_q(q)
-        points, origins = self._cable_world_points(q)
-        # u^T (J_lin + omega x r) = [u, r x u]^T J6 with r = p - frame origin: a 6-vector per end
-        jac6 = np.concatenate([pin.getFrameJacobian(self.model, self._kin, fid,
-                                                    pin.LOCAL_WORLD_ALIGNED)
-                               for fid in self._cable_frames])           # (F * 6, n)
-        pa, pb = points[self._seg_a], points[self._seg_b]
-        seg = pb - pa
-        length = np.sqrt(np.einsum('si,si->s', seg, seg))
-        unit = seg / np.where(length > 1e-12, length, np.inf)[:, None]
-        ra = pa - origins[self._point_slot[self._seg_a]]
-        rb = pb - origins[self._point_slot[self._seg_b]]
-        wb = np.hstack([unit, _cross_rows(rb, unit)])                         # (S, 6)
-        wa = np.hstack([unit, _cross_rows(ra, unit)])
-        per_frame = (self._end_b @ wb - self._end_a @ wa).reshape(len(self.cable_names), -1)
-        return -(per_frame @ jac6).T
+        return self._cable_kinematics.lengths_and_jacobian(self.check_q(q))[1]
 
     def with_motor_angles(self, angles_rad: Sequence[float]) -> 'Robot':
         """The same arm with the shoulder-cuff motors at new angles [rad] (paper 002 Sec. III-B)."""
