@@ -39,13 +39,14 @@ def required_node(**kwargs):
     kwargs.setdefault('namespace', '')
     kwargs['parameters'] = [*kwargs.get('parameters', []), {'autostart': False}]
     node = LifecycleNode(on_exit=on_exit, **kwargs)
-    return GroupAction([node, *_start_up(node, activate=executable in ACTIVATED_AT_START)],
+    return GroupAction([node, *_start_up(node, name, executable in ACTIVATED_AT_START)],
                        scoped=False, condition=condition)
 
 
-def _start_up(node, activate: bool) -> list:
-    """configure (and then activate) `node` unless the launch argument autostart is false."""
-    from launch.actions import EmitEvent, RegisterEventHandler
+def _start_up(node, name: str, activate: bool) -> list:
+    """configure (and then activate) `node` unless the launch argument autostart is false; a
+    failed configure shuts the launch down, as a required process that exits does."""
+    from launch.actions import EmitEvent, OpaqueFunction, RegisterEventHandler
     from launch.conditions import IfCondition
     from launch.events import matches_action
     from launch.substitutions import LaunchConfiguration
@@ -57,15 +58,31 @@ def _start_up(node, activate: bool) -> list:
 
     def change(transition: int):
         return EmitEvent(event=ChangeState(lifecycle_node_matcher=matches_action(node),
-                                           transition_id=transition), condition=enabled)
-    actions = [change(Transition.TRANSITION_CONFIGURE)]
-    if activate:
-        # only the launch's own configure leads to an activate (not a later one by a user)
-        actions.insert(0, RegisterEventHandler(OnStateTransition(
-            target_lifecycle_node=node, start_state='configuring', goal_state='inactive',
-            entities=[change(Transition.TRANSITION_ACTIVATE)], handle_once=True),
-            condition=enabled))
-    return actions
+                                           transition_id=transition))
+    next_step = _after_configure(name, change(Transition.TRANSITION_ACTIVATE) if activate
+                                 else None)
+    # once: the launch's own configure (the node's autostart is off), not a later one by a user
+    return [RegisterEventHandler(OnStateTransition(
+                target_lifecycle_node=node, start_state='configuring',
+                entities=[OpaqueFunction(function=lambda context: next_step(
+                    context.locals.event.goal_state, context))],
+                handle_once=True), condition=enabled),
+            EmitEvent(event=ChangeState(lifecycle_node_matcher=matches_action(node),
+                                        transition_id=Transition.TRANSITION_CONFIGURE),
+                      condition=enabled)]
+
+
+def _after_configure(name: str, activate_action=None):
+    """What follows the launch's configure of `name`, from the state it ended in: `inactive` ->
+    `activate_action` (if any); anything else (on_configure failed, e.g. a CAN bus that is not
+    there) -> the launch's Shutdown."""
+    shut_down = _shut_down(f'{name} failed to configure: a required process of this launch')
+
+    def next_step(goal_state: str, context):
+        if goal_state == 'inactive':
+            return None if activate_action is None else [activate_action]
+        return shut_down(None, context)
+    return next_step
 
 
 # set in the launch context once a required process's exit has asked for the shutdown

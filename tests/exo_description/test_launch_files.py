@@ -88,8 +88,8 @@ def test_no_shutdown_from_an_exit_while_the_launch_shuts_down(launching_with_fak
 
 
 def test_the_launch_drives_the_lifecycle_nodes_start_up():
-    """Own autostart off; the launch configures both and activates only the controller, all
-    behind the autostart launch argument (default true)."""
+    """Own autostart off; the launch configures both, and the outcome of that configure (one
+    handler, once) decides what follows, all behind the autostart launch argument."""
     from exo_description.launching import ACTIVATED_AT_START
     assert ACTIVATED_AT_START == ('joint_controller',)
     source = (LAUNCH.parent / 'exo_description' / 'launching.py').read_text()
@@ -99,12 +99,31 @@ def test_the_launch_drives_the_lifecycle_nodes_start_up():
     text = ast.unparse(start_up)
     assert "IfCondition(LaunchConfiguration('autostart', default='true'))" in text
     assert text.count('condition=enabled') == 2
-    assert 'actions = [change(Transition.TRANSITION_CONFIGURE)]' in text
-    activate = next(n for n in ast.walk(start_up) if isinstance(n, ast.If))
-    assert ast.unparse(activate.test) == 'activate'
-    handler = ast.unparse(activate)
-    assert "start_state='configuring', goal_state='inactive'" in handler
-    assert 'change(Transition.TRANSITION_ACTIVATE)' in handler and 'handle_once=True' in handler
+    assert 'transition_id=Transition.TRANSITION_CONFIGURE' in text
+    handler = next(n for n in _calls(start_up, 'OnStateTransition'))
+    handler_text = ast.unparse(handler)
+    assert "start_state='configuring'" in handler_text and 'goal_state' not in \
+        handler_text.split('entities')[0]
+    assert 'handle_once=True' in handler_text and 'next_step(' in handler_text
+
+
+def test_a_configured_controller_is_activated_and_the_bridge_is_not(launching_with_fake_launch):
+    ctx = _FakeContext()
+    controller = launching_with_fake_launch._after_configure('joint_controller', 'ACTIVATE')
+    bridge = launching_with_fake_launch._after_configure('hardware_bridge')
+    assert controller('inactive', ctx) == ['ACTIVATE']
+    assert bridge('inactive', ctx) is None
+
+
+def test_a_failed_configure_shuts_the_launch_down(launching_with_fake_launch):
+    # on_configure FAILURE: configuring -> unconfigured (a CAN bus that is not there)
+    ctx = _FakeContext()
+    bridge = launching_with_fake_launch._after_configure('hardware_bridge')
+    assert bridge('unconfigured', ctx) == [
+        ('Shutdown', 'hardware_bridge failed to configure: a required process of this launch')]
+    # and once only, also with the controller's failing too
+    controller = launching_with_fake_launch._after_configure('joint_controller', 'ACTIVATE')
+    assert controller('errorprocessing', ctx) is None
 
 
 def test_the_lifecycle_nodes_are_the_managed_executables():
