@@ -325,11 +325,13 @@ def verdict(label: str, med_us: float, ratio: float) -> tuple:
 OVERHEAD_TARGET = 1.5   # (loop step - law) / law, medians
 
 
-def bench_loop_overhead(law: str, calls: int) -> tuple:
-    """(law median, loop median, law p99, loop p99) [us] for rehab4's default loop with `law`."""
+def bench_loop_overhead(law: str, calls: int, delay_compensation: bool = True) -> tuple:
+    """(law median, loop median, law p99, loop p99) [us] for rehab4's default loop with `law`
+    (and, to split the overhead, without its delay compensation)."""
     robot = load_robot('rehab4')
     n = robot.nq
-    loop = JointControlLoop(robot, load_loop_params('rehab4', law=law))
+    loop = JointControlLoop(robot, load_loop_params('rehab4', law=law,
+                                                    delay_compensation=delay_compensation))
     loop.set_command_delay(0.005)
     q0 = np.deg2rad([-30.0, 20.0, 0.0, 60.0])
     period = 1.0 / loop.params.rate_hz
@@ -396,6 +398,13 @@ def main() -> None:
         print(f'{law:16s} {law_med:8.1f} / {law_p99:7.1f} {loop_med:8.1f} / {loop_p99:7.1f} '
               f'{loop_med / law_med:8.2f}x {over:12.2f}x  <= {OVERHEAD_TARGET}x {result:4s}'
               f'{loop_med - law_med:16.1f}')
+    print('the same loop without its delay compensation (the state predictor: pinocchio ABA '
+          'steps over state age + command delay), to split the overhead; no target')
+    for law in ('computed_torque', 'vsdh', 'pd_gravity'):
+        law_med, loop_med, law_p99, loop_p99 = bench_loop_overhead(law, calls, False)
+        print(f'{law:16s} {law_med:8.1f} / {law_p99:7.1f} {loop_med:8.1f} / {loop_p99:7.1f} '
+              f'{loop_med / law_med:8.2f}x {(loop_med - law_med) / law_med:12.2f}x  '
+              f'{"(bookkeeping only)":22s}{loop_med - law_med:10.1f}')
     print(f'bench_controllers: {failed} row(s) FAIL their target')
 
 
