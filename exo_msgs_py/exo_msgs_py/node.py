@@ -1,6 +1,8 @@
 """The suite's Jazzy node skeleton in one place: init, spin, clean shutdown, start-up errors.
 
-`init` is rclpy.init after the suite's DDS set-up (`dds.configure_environment`, logged);
+`init` is rclpy.init after the suite's DDS set-up (`dds.configure_environment`, logged), with
+the process set to stop (SIGINT, as Ctrl-C) when the process that started it dies
+(`stop_with_parent`);
 `spin` is `init` / `rclpy.spin` / `destroy_node` / `try_shutdown`, with Ctrl-C and external
 shutdown as a normal end, a start-up error (bad parameter, unknown robot) as a fatal log line
 and an exit code instead of a traceback, and the RuntimeError rclpy raises when a take is
@@ -8,7 +10,10 @@ interrupted by the shutdown signal treated as the end it is.
 """
 from __future__ import annotations
 
+import ctypes
+import os
 import signal
+import sys
 from typing import Any, Callable, Optional, Sequence, Tuple, Type
 
 import rclpy
@@ -18,7 +23,9 @@ from rclpy.node import Node
 from .dds import configure_environment, describe
 from .errors import ExoError
 
-__all__ = ['init', 'spin', 'ignore_stop_signals']
+__all__ = ['init', 'spin', 'ignore_stop_signals', 'stop_with_parent']
+
+_PR_SET_PDEATHSIG = 1          # linux/prctl.h
 
 
 def ignore_stop_signals() -> None:
@@ -32,8 +39,29 @@ def ignore_stop_signals() -> None:
             pass
 
 
+def stop_with_parent(sig: int = signal.SIGINT) -> bool:
+    """Have the kernel send `sig` to this process when its parent exits (Linux
+    PR_SET_PDEATHSIG): a node whose `ros2 launch` or `ros2 run` was SIGTERMed or SIGKILLed
+    stops as on Ctrl-C instead of running on as an orphan (a bridge holding an arm with nobody
+    watching). False where the kernel call is not available."""
+    if not sys.platform.startswith('linux'):
+        return False
+    try:
+        prctl = ctypes.CDLL(None, use_errno=True).prctl
+    except (OSError, AttributeError):
+        return False
+    parent = os.getppid()
+    if prctl(_PR_SET_PDEATHSIG, int(sig), 0, 0, 0) != 0:
+        return False
+    if os.getppid() != parent:      # the parent died before the call took effect
+        os.kill(os.getpid(), sig)
+    return True
+
+
 def init(args: Optional[Sequence[str]] = None, **kwargs: Any) -> None:
-    """rclpy.init for a suite process after the DDS set-up for its discovery range, logged once."""
+    """rclpy.init for a suite process after the DDS set-up for its discovery range, logged once;
+    the process stops with its parent (`stop_with_parent`)."""
+    stop_with_parent()
     configure_environment()
     rclpy.init(args=args, **kwargs)
     rclpy.logging.get_logger('exo_msgs_py.dds').info(describe())
