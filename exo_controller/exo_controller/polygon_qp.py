@@ -24,7 +24,7 @@ from __future__ import annotations
 
 from functools import lru_cache
 from operator import mul
-from typing import Optional
+from typing import Optional, Union
 
 import numpy as np
 
@@ -224,9 +224,8 @@ def min_sum_2d(t_p: np.ndarray, null_basis: np.ndarray, t_min: np.ndarray, t_max
     return cand[:, np.argmin(cand.sum(axis=0))]
 
 
-
 def min_sum_2d_lists(t_p: list, n0: list, n1: list, t_min: list, t_max: list,
-                     tol: float):
+                     tol: float) -> Union[list, str, None]:
     """`min_sum_2d` on plain-float lists (N = [n0 n1]): an optimal vertex, None if the polygon
     is empty, or 'tie' when two distinct vertices are optimal (the caller then runs
     `min_sum_2d`, whose enumeration order decides, so the same vertex is sent).

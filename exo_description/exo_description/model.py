@@ -443,17 +443,19 @@ class Robot:
         return [points[f[j]:f[j + 1]].copy() for j in range(len(f) - 1)]
 
     @_locked
-    def cable_lengths(self, q: Any) -> np.ndarray:
-        """Cable lengths (m,) [m]: sum of the straight segments motor -> eyelets -> anchor."""
-        self._require_cables()
-        return self._cable_kinematics.lengths_and_jacobian(self.check_q(q))[0]
-
-    @_locked
-    def cable_jacobian(self, q: Any) -> np.ndarray:
-        """(n, m): joint torque = cable_jacobian(q) @ tensions; equals -(d lengths / dq)^T
+    def cable_lengths_and_jacobian(self, q: Any) -> tuple[np.ndarray, np.ndarray]:
+        """(`cable_lengths`, `cable_jacobian`) at q from one pass
         (`cable_geometry.CableKinematics`)."""
         self._require_cables()
-        return self._cable_kinematics.lengths_and_jacobian(self.check_q(q))[1]
+        return self._cable_kinematics.lengths_and_jacobian(self.check_q(q))
+
+    def cable_lengths(self, q: Any) -> np.ndarray:
+        """Cable lengths (m,) [m]: sum of the straight segments motor -> eyelets -> anchor."""
+        return self.cable_lengths_and_jacobian(q)[0]
+
+    def cable_jacobian(self, q: Any) -> np.ndarray:
+        """(n, m): joint torque = cable_jacobian(q) @ tensions; equals -(d lengths / dq)^T."""
+        return self.cable_lengths_and_jacobian(q)[1]
 
     def with_motor_angles(self, angles_rad: Sequence[float]) -> 'Robot':
         """The same arm with the shoulder-cuff motors at new angles [rad] (paper 002 Sec. III-B)."""

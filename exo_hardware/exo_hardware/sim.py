@@ -31,7 +31,6 @@ from typing import Callable, Optional, Sequence
 
 import numpy as np
 import pinocchio as pin
-from exo_description.cable_geometry import CableKinematics
 from exo_msgs_py.conversions import Level, Status
 
 from .backend import ActuatorCommand, ActuatorSample, Backend, BridgeState
@@ -116,7 +115,6 @@ class SimBackend(Backend):
         self._a_max = float(config.profile_acceleration)
         if self.cable_driven:
             self._tension_max = np.asarray(robot.tension_max, dtype=float)
-            self._cable_kinematics = CableKinematics(robot.model, robot.cable_geometry)
         self._damping = _per_joint(config.damping, n, 'damping')
         self._coulomb = _per_joint(config.coulomb, n, 'coulomb')
         w = 2.0 * math.pi * config.servo_hz
@@ -213,7 +211,7 @@ class SimBackend(Backend):
         """cable_jacobian(q) and cable_lengths(q) at the current q, computed once per posture."""
         key = self._q.tobytes()
         if self._cable_cache is None or self._cable_cache[0] != key:
-            lengths, J = self._cable_kinematics.lengths_and_jacobian(self._q)
+            lengths, J = self.robot.cable_lengths_and_jacobian(self._q)
             self._cable_cache = (key, J, lengths)
         return self._cable_cache[1], self._cable_cache[2]
 
