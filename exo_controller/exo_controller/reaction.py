@@ -150,26 +150,26 @@ class ReactionModel:
                 cable.append(i)
         self._pt_joint = np.array(joints, dtype=np.intp)
         self._pt_local = np.array(local, dtype=float).reshape(-1, 3)
-        self._pt_groups = [(int(j), np.flatnonzero(self._pt_joint == j))
-                           for j in np.unique(self._pt_joint)]
+        groups = [(int(j), np.flatnonzero(self._pt_joint == j))
+                  for j in np.unique(self._pt_joint)]
         # per joint: its points as a slice when they are consecutive, and their local positions
         self._pt_blocks = [(j, slice(int(idx[0]), int(idx[-1]) + 1)
                             if idx[-1] - idx[0] + 1 == idx.size else idx, self._pt_local[idx])
-                           for j, idx in self._pt_groups]
+                           for j, idx in groups]
         self._f_cur = np.array(cur, dtype=np.intp)
         self._f_prev = np.array(prev, dtype=np.intp)
         self._f_next = np.array(nxt, dtype=np.intp)
         self._f_has_next = (self._f_next != self._f_cur).astype(float)[:, None]
         self._f_ends = np.concatenate([self._f_prev, self._f_next])
         self._f_starts = np.concatenate([self._f_cur, self._f_cur])
-        # (m, E) sum of the entries of one cable, restricted to the subtree of each joint
+        # (E, m), transposed: sum of the entries of one cable, restricted to the subtree of each
+        # joint
         onehot = np.zeros((self.n_cables, len(cur)))
         onehot[cable, np.arange(len(cur))] = 1.0
-        self._f_sum = {}
+        self._f_sum_t = {}
         for jid in (self.shoulder_id, self.elbow_id):
             carried = np.array([jid in self._supports[self._pt_joint[c]] for c in cur], float)
-            self._f_sum[jid] = onehot * carried
-        self._f_sum_t = {jid: np.ascontiguousarray(v.T) for jid, v in self._f_sum.items()}
+            self._f_sum_t[jid] = np.ascontiguousarray((onehot * carried).T)
 
     # -- construction helpers --------------------------------------------------------------
     def _joint_id(self, name, default: int, field: str) -> int:
@@ -312,15 +312,6 @@ class ReactionModel:
                               elbow_force_n=vec[2], elbow_moment_nm=vec[3],
                               axis_moments_nm=axis_moments,
                               safety_indices=np.linalg.norm(vec, axis=1) / self.critical)
-
-
-def _unit_rows(v: np.ndarray, allow_zero: bool = False) -> np.ndarray:
-    """Rows of v (E, 3) scaled to unit length; zero rows stay zero when allow_zero."""
-    norm = np.sqrt(np.einsum('ij,ij->i', v, v))
-    short = norm < 1e-12
-    if short.any() and not allow_zero:
-        raise ControllerInputError('two consecutive cable points coincide; direction undefined')
-    return v / np.where(short, np.inf, norm)[:, None]
 
 
 def _cross_rows(u: np.ndarray, v: np.ndarray) -> np.ndarray:
