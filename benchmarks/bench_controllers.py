@@ -18,9 +18,12 @@ Second table, the loop's cost over its law (issue 15): rehab4 with its default c
 (config/joint_controller_rehab4.yaml: 200 Hz, delay compensation on) for computed_torque, vsdh
 and pd_gravity: one `JointControlLoop.step` (state input, prediction, timing window, law, clamp,
 HTF, diagnostics) against the loop's own law object alone on the same states, timed
-alternately; a state 3 ms old each cycle, a 5 ms command delay. Target: the per-cycle overhead
-(loop - law) at most 1.5x the law's median; the overhead is also printed in microseconds, since
-a cheaper law raises the ratio for the same loop.
+alternately; a state 3 ms old each cycle, a 5 ms command delay. Issue 15 sets the target:
+"JointControlLoop's per-cycle overhead (status strings, dict building, HTF, clamps) at most
+1.5x the law's own time; build diagnostics strings only when they are published", so it
+applies to the overhead/law column, (loop - law) / law of the medians, not to loop/law (both
+are printed); the overhead is also printed in microseconds, since a cheaper law raises the
+ratio for the same loop.
 
 Usage: python benchmarks/bench_controllers.py [--calls 300] [--soak]   (--soak: 3000 calls)
 """
@@ -387,7 +390,8 @@ def main() -> None:
             print(f'{robot:12s} {label:26s} {med:9.1f} / {p99:8.1f} {nmed:9.1f} / {np99:8.1f} '
                   f'{ratio:7.2f} {diff:11.2e}  {target:>18s} {result}')
     print(f'\nloop cost over its law: rehab4 default config (200 Hz, delay compensation on), '
-          f'{calls} alternating calls, median / p99 [us]')
+          f'{calls} alternating calls, median / p99 [us]; the target applies to overhead/law = '
+          f'(loop - law) / law')
     print(f'{"law":16s} {"law alone":>18s} {"loop step":>18s} {"loop/law":>9s} '
           f'{"overhead/law":>13s}  target{"":16s}{"overhead [us]":>14s}')
     for law in ('computed_torque', 'vsdh', 'pd_gravity'):
@@ -398,8 +402,9 @@ def main() -> None:
         print(f'{law:16s} {law_med:8.1f} / {law_p99:7.1f} {loop_med:8.1f} / {loop_p99:7.1f} '
               f'{loop_med / law_med:8.2f}x {over:12.2f}x  <= {OVERHEAD_TARGET}x {result:4s}'
               f'{loop_med - law_med:16.1f}')
-    print('the same loop without its delay compensation (the state predictor: pinocchio ABA '
-          'steps over state age + command delay), to split the overhead; no target')
+    print('the same loop without its delay compensation (the state predictor: Euler steps over '
+          'state age + command delay, the model terms once per 10 ms), to split the overhead; '
+          'no target')
     for law in ('computed_torque', 'vsdh', 'pd_gravity'):
         law_med, loop_med, law_p99, loop_p99 = bench_loop_overhead(law, calls, False)
         print(f'{law:16s} {law_med:8.1f} / {law_p99:7.1f} {loop_med:8.1f} / {loop_p99:7.1f} '

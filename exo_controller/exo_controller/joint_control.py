@@ -362,6 +362,7 @@ class JointControlLoop:
                                        enabled=vsd_on)
         self._vsd_any = bool(vsd_on.any())
         self.htf = HtfSmoother(n, int(params.htf_steps), params.htf_step_threshold_nm)
+        self._effort_limit = np.asarray(robot.effort_limit, dtype=float).tolist()
         self.predictor = None
         if params.delay_compensation and self.law is not Law.POSITION:
             self.predictor = StatePredictor(
@@ -661,14 +662,16 @@ class JointControlLoop:
             if entering:
                 self.vsd.reset(q, v, tau if self._last_output is None else self._last_output)
             tau = self.vsd.step(tau, q, v, dt)
-        tau, clamped = clamp_effort(tau, self.robot.effort_limit)
-        clamped = clamped.tolist()
-        self._clamped = any(clamped)
-        if self._clamped:
+        # clamp_effort's test in plain floats for the every-cycle case of no joint at a limit
+        if any(t > lim or t < -lim for t, lim in zip(tau.tolist(), self._effort_limit)):
+            tau, clamped = clamp_effort(tau, self.robot.effort_limit)
+            self._clamped = True
             level = max(level, Level.WARN)
             problems.append('effort clamped to the URDF limits on '
-                            f'{[name for name, c in zip(self.names, clamped) if c]}')
-        out = tau if smoothed else self.htf.step(tau)
+                            f'{[name for name, c in zip(self.names, clamped.tolist()) if c]}')
+        else:
+            self._clamped = False
+        out = np.array(tau) if smoothed else self.htf.step(tau)
         self._last_output = out
         if self.predictor is not None:
             self.predictor.record(now_s, out)

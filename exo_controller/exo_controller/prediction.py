@@ -5,8 +5,9 @@ arm as if the loop had a delay d_s + d_c; any feedback term whose rate (gain / i
 above 1 / (d_s + d_c) then oscillates (the arm "flails" on a busy machine). Both parts are
 measured: d_s from the joint state's stamp (the instant of the measurement), d_c by the bridge
 (command stamp to application, reported in its diagnostics). `StatePredictor` integrates the
-arm's own model, M(q) qdd + C(q, qd) qd + g(q) = tau (pinocchio ABA), from the measured state
-over [stamp, now + d_c], with the torques this controller commanded over that interval, each
+arm's own model, M(q) qdd + C(q, qd) qd + g(q) = tau, from the measured state over
+[stamp, now + d_c] (semi-implicit Euler; M^-1 and C qd + g from pinocchio once per 10 ms
+segment, the first at the measured state and shared with the next cycle's `observe`), with the torques this controller commanded over that interval, each
 taken to act d_c after it was sent. The law then acts on the state the arm will have when the
 command lands: a Smith predictor with the rigid-body model as the plant. What it cannot know
 (the spread of the delays) is left to the delay budget of the gains (`delay_budget`). What the
@@ -30,12 +31,15 @@ __all__ = ['StatePredictor']
 
 
 class StatePredictor:
-    """Forward prediction of (q, v) with the commanded torque history (semi-implicit Euler).
+    """Forward prediction of (q, v) with the commanded torque history (semi-implicit Euler,
+    the model terms per `MODEL_SUBSTEPS` substeps).
 
     step_s: integration step [s]; max_horizon_s: longest prediction (a state older than that
     is predicted only that far: the caller treats such a state as stale); history: commands
     kept.
     """
+
+    MODEL_SUBSTEPS = 4      # substeps per evaluation of M^-1 and h (10 ms at step_s)
 
     def __init__(self, robot, step_s: float = 0.0025, max_horizon_s: float = 0.25,
                  history: int = 256, bias_time_constant_s: float = 0.5,
@@ -65,8 +69,8 @@ class StatePredictor:
         self._friction = bool(np.any(self.viscous > 0) or np.any(self.coulomb > 0))
         self._viscous, self._coulomb = self.viscous.tolist(), self.coulomb.tolist()
         self._last: Optional[tuple] = None     # the previous measurement (q, v, stamp)
-        self._m_eff_key: Optional[bytes] = None
-        self._m_eff: Optional[list] = None
+        self._terms_key: Optional[tuple] = None
+        self._terms: Optional[tuple] = None
 
     def reset(self) -> None:
         """Forget the command history and the bias (e.g. after a state fault)."""
@@ -79,7 +83,7 @@ class StatePredictor:
         self.max_horizon_s = other.max_horizon_s
         self.viscous, self.coulomb, self._friction = other.viscous, other.coulomb, other._friction
         self._viscous, self._coulomb = other._viscous, other._coulomb
-        self._m_eff_key = None
+        self._terms_key = None
 
     def observe(self, q, v, stamp_s: float, command_delay_s: float) -> None:
         """A new measurement: update the acceleration bias from the previous one's prediction."""
@@ -123,57 +127,90 @@ class StatePredictor:
         q, v = self._integrate(q, v, stamp_s, horizon, command_delay_s, self.bias)
         return q, v, horizon
 
-    def _effective_inertia(self, q: np.ndarray) -> list:
-        """1 / diag(M(q)^-1) per joint [kg m^2]; the newest one is kept, since the next cycle's
-        `observe` starts from the state this cycle's `predict` started from."""
-        key = q.tobytes()
-        if self._m_eff_key != key:
-            self._m_eff = (1.0 / np.diag(pin.computeMinverse(self.model, self.data, q))).tolist()
-            self._m_eff_key = key
-        return self._m_eff
+    def _model_terms(self, q: list, v: list) -> tuple:
+        """(M(q)^-1, h(q, v) = C(q, v) v + g(q), diag(M(q)^-1) as a list) at one state; the
+        newest measured state's are kept, since the next cycle's `observe` starts from the
+        state this cycle's `predict` started from."""
+        key = (tuple(q), tuple(v))
+        if self._terms_key != key:
+            self._terms_key, self._terms = key, self._evaluate(q, v)
+        return self._terms
+
+    def _evaluate(self, q: list, v: list) -> tuple:
+        q_arr, v_arr = np.array(q), np.array(v)
+        minv = pin.computeMinverse(self.model, self.data, q_arr)
+        return minv, pin.nonLinearEffects(self.model, self.data, q_arr, v_arr), \
+            minv.diagonal().tolist()
 
     def _integrate(self, q, v, t: float, horizon: float, command_delay_s: float, bias=None):
         """Semi-implicit Euler over `horizon` from (q, v) at `t`; fresh arrays (q, v).
 
-        Per joint in plain floats (a 4- to 6-element numpy operation costs more than its
-        arithmetic): the same operations in the same order as the vector form
-        ``v += h (a + bias); v *= visc; v -= clip(v, -dv, dv); q += h v`` and the hard stops.
+        The model terms M^-1 and h = C v + g are evaluated once per `MODEL_SUBSTEPS` substeps
+        (at the start of each such segment, the first at the given state) instead of one ABA
+        per substep: over 10 ms the arm moves too little for them to change much
+        (tests/exo_controller/test_prediction.py bounds the difference to the ABA integrator
+        it replaced, the arm's own fine-step motion being the reference). Within a segment
+        the substep accelerations ``qdd_k = M^-1 (tau(t_k) - h) + bias`` are then known
+        beforehand and the joints decouple, so each joint runs its substeps in plain floats
+        (a 4- to 6-element numpy operation costs more than its arithmetic), the operations
+        in the same order as the vector form ``v += h qdd; v *= visc; v -= clip(v, -dv, dv);
+        q += h v`` and the hard stops.
         """
         n_steps = max(1, int(math.ceil(horizon / self.step_s - 1e-9)))
         h = horizon / n_steps
-        q_arr = np.asarray(q, dtype=float)      # only read: every step makes new arrays
-        v_arr = np.asarray(v, dtype=float)
-        friction = self._friction
-        if friction:    # viscous (implicit) and sticking Coulomb friction, as the arm has
-            visc, dv_coulomb = [], []
-            for b, c, m in zip(self._viscous, self._coulomb, self._effective_inertia(q_arr)):
-                visc.append(1.0 / (1.0 + h * b / m))
-                dv_coulomb.append(h * c / m)
-        bias_list = None if bias is None else bias.tolist()
-        q_list, v_list = q_arr.tolist(), v_arr.tolist()
-        model, data, lower, upper = self.model, self.data, self._lower, self._upper
-        joints = range(len(q_list))
-        for _ in range(n_steps):
-            tau = self._torque_at(t + 0.5 * h, command_delay_s)
-            a = pin.aba(model, data, q_arr, v_arr, tau).tolist()
-            for i in joints:
-                a_i = a[i] if bias_list is None else a[i] + bias_list[i]
-                v_i = v_list[i] + h * a_i
-                if friction:
-                    v_i = v_i * visc[i]
-                    dv = dv_coulomb[i]
-                    if v_i > dv:
-                        v_i = v_i - dv
-                    elif v_i < -dv:
-                        v_i = v_i + dv
-                    else:       # sticks (a NaN stays NaN)
-                        v_i = v_i - v_i
-                q_i = q_list[i] + h * v_i
-                if q_i < lower[i]:       # the hard stops, as the arm has them
-                    q_i, v_i = lower[i], (v_i if v_i > 0.0 else 0.0)
-                elif q_i > upper[i]:
-                    q_i, v_i = upper[i], (v_i if v_i < 0.0 else 0.0)
+        q_list = np.asarray(q, dtype=float).tolist()
+        v_list = np.asarray(v, dtype=float).tolist()
+        sent, taus = self._sent, self._tau
+        # torque acting at each substep's middle: the last one sent command_delay_s before it
+        t_act = t + 0.5 * h - command_delay_s
+        last = len(sent) - 1
+        i = max(bisect.bisect_right(sent, t_act) - 1, 0)
+        index = []
+        for k in range(n_steps):
+            t_k = t_act + k * h
+            while i < last and sent[i + 1] <= t_k:
+                i += 1
+            index.append(i)
+        friction, lower, upper = self._friction, self._lower, self._upper
+        segment = self.MODEL_SUBSTEPS
+        for k0 in range(0, n_steps, segment):
+            steps = index[k0:k0 + segment]
+            minv, nle, minv_diag = (self._model_terms(q_list, v_list) if k0 == 0
+                                    else self._evaluate(q_list, v_list))
+            # each command's acceleration (M^-1 symmetric), then per substep
+            acc_of = {}
+            for j in steps:
+                if j not in acc_of:
+                    acc = minv.dot(taus[j] - nle)
+                    if bias is not None:
+                        acc += bias
+                    acc_of[j] = acc.tolist()
+            rows = [acc_of[j] for j in steps]
+            for i, (q_i, v_i) in enumerate(zip(q_list, v_list)):
+                lo, hi = lower[i], upper[i]
+                if friction:    # viscous (implicit) and sticking Coulomb friction, as the arm has
+                    visc = 1.0 / (1.0 + h * self._viscous[i] * minv_diag[i])
+                    dv = h * self._coulomb[i] * minv_diag[i]
+                    for row in rows:
+                        v_i = (v_i + h * row[i]) * visc
+                        if v_i > dv:
+                            v_i = v_i - dv
+                        elif v_i < -dv:
+                            v_i = v_i + dv
+                        else:       # sticks (a NaN stays NaN)
+                            v_i = v_i - v_i
+                        q_i = q_i + h * v_i
+                        if q_i < lo:        # the hard stops, as the arm has them
+                            q_i, v_i = lo, (v_i if v_i > 0.0 else 0.0)
+                        elif q_i > hi:
+                            q_i, v_i = hi, (v_i if v_i < 0.0 else 0.0)
+                else:
+                    for row in rows:
+                        v_i = v_i + h * row[i]
+                        q_i = q_i + h * v_i
+                        if q_i < lo:
+                            q_i, v_i = lo, (v_i if v_i > 0.0 else 0.0)
+                        elif q_i > hi:
+                            q_i, v_i = hi, (v_i if v_i < 0.0 else 0.0)
                 q_list[i], v_list[i] = q_i, v_i
-            q_arr, v_arr = np.array(q_list), np.array(v_list)
-            t += h
-        return q_arr, v_arr
+        return np.array(q_list), np.array(v_list)

@@ -56,7 +56,6 @@ KNOWN_OUT_OF_BAND = {
     **{('hold_industrial6', f'bridge_stalls@{phase:g}s'): 'frozen bridge right after the push: '
                                                          '0.11-0.14 rad drift (band 0.1)'
        for phase in (0.25, 0.3, 0.4)},
-    ('paper001_sndf', 'delay_0ms_predicted_20'): _SNDF_SETTLING,
 }
 
 

@@ -1,4 +1,6 @@
-"""StatePredictor: its per-joint float integration is the vector semi-implicit Euler, bitwise."""
+"""StatePredictor: its per-joint float integration is the vector semi-implicit Euler with the
+model terms per segment, bitwise; and it stays close to the one-ABA-per-substep integrator it
+replaced (`aba_integrate`, the oracle), both measured against the arm's fine-step motion."""
 import math
 
 import numpy as np
@@ -9,17 +11,37 @@ from exo_description import load_robot
 from exo_controller.prediction import StatePredictor
 
 
+def _torque_indices(p: StatePredictor, t, h, n_steps, command_delay_s):
+    """Per substep, the index of the command acting at its middle (the predictor's rule)."""
+    t_act = t + 0.5 * h - command_delay_s
+    return [max(int(np.searchsorted(p._sent, t_act + k * h, side='right')) - 1, 0)
+            for k in range(n_steps)]
+
+
+def _stops(p, q, v):
+    inside = np.minimum(np.maximum(q, p.lower), p.upper)
+    if inside.tobytes() != q.tobytes():
+        lo, hi = q < p.lower, q > p.upper
+        q = inside
+        v = np.where(lo, np.maximum(v, 0.0), np.where(hi, np.minimum(v, 0.0), v))
+    return q, v
+
+
 def vector_integrate(p: StatePredictor, q, v, t, horizon, command_delay_s, bias=None):
-    """The vector form of `StatePredictor._integrate` (numpy on whole joint vectors)."""
+    """The vector form of `StatePredictor._integrate` (numpy on whole joint vectors): M^-1 and
+    h = C v + g evaluated at the start of every `MODEL_SUBSTEPS` substeps."""
     n_steps = max(1, int(math.ceil(horizon / p.step_s - 1e-9)))
     h = horizon / n_steps
     q, v = np.array(q, dtype=float), np.array(v, dtype=float)
-    if p._friction:
-        m_eff = 1.0 / np.diag(pin.computeMinverse(p.model, p.model.createData(), q))
-        visc = 1.0 / (1.0 + h * p.viscous / m_eff)
-        dv = h * p.coulomb / m_eff
-    for _ in range(n_steps):
-        a = pin.aba(p.model, p.model.createData(), q, v, p._torque_at(t + 0.5 * h, command_delay_s))
+    index = _torque_indices(p, t, h, n_steps, command_delay_s)
+    for k in range(n_steps):
+        if k % p.MODEL_SUBSTEPS == 0:
+            data = p.model.createData()
+            minv = pin.computeMinverse(p.model, data, q)
+            nle = pin.nonLinearEffects(p.model, data, q, v)
+            visc = 1.0 / (1.0 + h * p.viscous * np.diag(minv))
+            dv = h * p.coulomb * np.diag(minv)
+        a = minv.dot(p._tau[index[k]] - nle)
         if bias is not None:
             a = a + bias
         v = v + h * a
@@ -27,12 +49,34 @@ def vector_integrate(p: StatePredictor, q, v, t, horizon, command_delay_s, bias=
             v = v * visc
             v = v - np.minimum(np.maximum(v, -dv), dv)
         q = q + h * v
-        t += h
-        inside = np.minimum(np.maximum(q, p.lower), p.upper)
-        if inside.tobytes() != q.tobytes():
-            lo, hi = q < p.lower, q > p.upper
-            q = inside
-            v = np.where(lo, np.maximum(v, 0.0), np.where(hi, np.minimum(v, 0.0), v))
+        q, v = _stops(p, q, v)
+    return q, v
+
+
+def aba_integrate(p: StatePredictor, q, v, t, horizon, command_delay_s, bias=None,
+                  step_s=None):
+    """The integrator StatePredictor had before (one pinocchio ABA per substep, the friction
+    with the start state's effective inertia), kept as the oracle; `step_s` overrides the
+    substep (a fine one gives the arm's own motion under this friction model)."""
+    step_s = p.step_s if step_s is None else step_s
+    n_steps = max(1, int(math.ceil(horizon / step_s - 1e-9)))
+    h = horizon / n_steps
+    q, v = np.array(q, dtype=float), np.array(v, dtype=float)
+    data = p.model.createData()
+    m_eff = 1.0 / np.diag(pin.computeMinverse(p.model, data, q))
+    visc = 1.0 / (1.0 + h * p.viscous / m_eff)
+    dv = h * p.coulomb / m_eff
+    index = _torque_indices(p, t, h, n_steps, command_delay_s)
+    for k in range(n_steps):
+        a = pin.aba(p.model, data, q, v, p._tau[index[k]])
+        if bias is not None:
+            a = a + bias
+        v = v + h * a
+        if p._friction:
+            v = v * visc
+            v = v - np.minimum(np.maximum(v, -dv), dv)
+        q = q + h * v
+        q, v = _stops(p, q, v)
     return q, v
 
 
@@ -51,7 +95,7 @@ def test_prediction_is_the_vector_euler_bit_for_bit(robot_name, viscous, coulomb
         # some states start outside the limits or move fast into them: the hard stops act
         q = robot.lower + (robot.upper - robot.lower) * rng.uniform(-0.03, 1.03, n)
         v = rng.uniform(-6.0, 6.0, n) * (rng.uniform() < 0.8)
-        horizon = rng.uniform(1e-4, 0.03)
+        horizon = rng.uniform(1e-4, 0.06)       # up to 6 model segments
         q_new, v_new, used = p.predict(q, v, 0.1, 0.1 + horizon, 0.004)
         q_ref, v_ref = vector_integrate(p, q, v, 0.1, used, 0.004, p.bias)
         assert used == pytest.approx(horizon, abs=1e-15)
@@ -105,3 +149,92 @@ def test_the_bias_update_is_the_vector_form_bit_for_bit():
         assert p.bias.tobytes() == expected.tobytes()
         clipped += int(np.sum(np.abs(expected) == 3.0))
     assert clipped > 0
+
+
+# (robot, horizon [s]) -> (max |q - q_ABA| [rad], max |v - v_ABA| [rad/s]) over the states of
+# `test_prediction_stays_close_to_the_aba_integrator`: about 2x the largest seen over its 300
+# states (joint speeds up to the velocity limits, the commands of +-30 rad/s^2 motions); the
+# medians are 20x to 40x smaller (e.g. rehab4, 10 ms: 6e-5 rad, 1.3e-2 rad/s)
+ABA_TOLERANCE = {
+    ('rehab4', 0.005): (2e-4, 0.07), ('rehab4', 0.01): (2e-3, 0.5),
+    ('rehab4', 0.02): (6e-3, 0.6), ('rehab4', 0.06): (0.1, 5.0), ('rehab4', 0.1): (0.4, 20.0),
+    ('industrial6', 0.005): (2.5e-4, 0.1), ('industrial6', 0.01): (2e-3, 0.5),
+    ('industrial6', 0.02): (6e-3, 0.4), ('industrial6', 0.06): (0.07, 4.0),
+    ('industrial6', 0.1): (0.4, 11.0),
+}
+# median error against the fine-step motion, (q, v): at most this many times the ABA form's
+# (plus a floor): alike up to 20 ms; beyond, the terms held over 10 ms segments cost more
+MEDIAN_RATIO = {0.005: (1.5, 4.5), 0.01: (1.5, 4.5), 0.02: (1.5, 4.5), 0.06: (5.0, 8.0),
+                0.1: (5.0, 8.0)}
+
+
+def _motion_states(robot, p, rng, count):
+    """States within the joint ranges at speeds up to the velocity limits, each with a
+    command history of the torques of a +-30 rad/s^2 motion from that state."""
+    n = robot.nq
+    data = robot.model.createData()
+    for _ in range(count):
+        q = robot.lower + (robot.upper - robot.lower) * rng.uniform(0.1, 0.9, n)
+        v = rng.uniform(-1.0, 1.0, n) * robot.velocity_limit
+        p.reset()
+        for i in range(60):
+            p.record(0.005 * i - 0.2, pin.rnea(robot.model, data, q, v, rng.uniform(-30, 30, n)))
+        yield q, v
+
+
+@pytest.mark.parametrize('robot_name', ['rehab4', 'industrial6'])
+@pytest.mark.parametrize('horizon', [0.005, 0.01, 0.02, 0.06, 0.1])
+def test_prediction_stays_close_to_the_aba_integrator(robot_name, horizon):
+    """The model terms per 10 ms segment against one ABA per substep: the difference stays
+    within ABA_TOLERANCE, and the median error against the arm's fine-step (0.1 ms) motion
+    within MEDIAN_RATIO of the ABA form's (itself a 2.5 ms Euler)."""
+    robot = load_robot(robot_name)
+    rng = np.random.default_rng(11)
+    p = StatePredictor(robot, max_horizon_s=1.0, viscous_friction=0.5, coulomb_friction=0.1)
+    tol_q, tol_v = ABA_TOLERANCE[(robot_name, horizon)]
+    err = {'new': [], 'aba': []}
+    for q, v in _motion_states(robot, p, rng, 300):
+        q_new, v_new, _ = p.predict(q, v, 0.0, horizon, 0.005)
+        q_aba, v_aba = aba_integrate(p, q, v, 0.0, horizon, 0.005, p.bias)
+        q_true, v_true = aba_integrate(p, q, v, 0.0, horizon, 0.005, p.bias, step_s=1e-4)
+        assert np.all(np.isfinite(q_new)) and np.all(np.isfinite(v_new))
+        assert np.abs(q_new - q_aba).max() <= tol_q
+        assert np.abs(v_new - v_aba).max() <= tol_v
+        err['new'].append((np.abs(q_new - q_true).max(), np.abs(v_new - v_true).max()))
+        err['aba'].append((np.abs(q_aba - q_true).max(), np.abs(v_aba - v_true).max()))
+    med = {k: np.median(np.array(e), axis=0) for k, e in err.items()}
+    ratio_q, ratio_v = MEDIAN_RATIO[horizon]
+    assert med['new'][0] <= ratio_q * med['aba'][0] + 1e-5
+    assert med['new'][1] <= ratio_v * med['aba'][1] + 1e-3
+
+
+@pytest.mark.parametrize('robot_name', ['rehab4', 'industrial6'])
+def test_one_substep_is_the_aba_step(robot_name):
+    """Within the first substep the model terms are exact: the same step as ABA's to rounding."""
+    robot = load_robot(robot_name)
+    rng = np.random.default_rng(12)
+    p = StatePredictor(robot, max_horizon_s=1.0, viscous_friction=0.5, coulomb_friction=0.1)
+    for q, v in _motion_states(robot, p, rng, 200):
+        horizon = rng.uniform(1e-4, p.step_s)
+        q_new, v_new, _ = p.predict(q, v, 0.0, horizon, 0.005)
+        q_aba, v_aba = aba_integrate(p, q, v, 0.0, horizon, 0.005)
+        assert np.allclose(q_new, q_aba, rtol=0.0, atol=1e-12)
+        assert np.allclose(v_new, v_aba, rtol=1e-9, atol=1e-9)
+
+
+def test_observe_reuses_the_model_terms_of_the_previous_prediction(monkeypatch):
+    """One model evaluation per cycle: `observe` starts where the last `predict` did."""
+    robot = load_robot('rehab4')
+    p = StatePredictor(robot, viscous_friction=0.5, coulomb_friction=0.1)
+    calls = []
+    evaluate = p._evaluate
+    monkeypatch.setattr(p, '_evaluate', lambda q, v: calls.append(1) or evaluate(q, v))
+    rng = np.random.default_rng(13)
+    for k in range(20):
+        q = robot.lower + (robot.upper - robot.lower) * rng.uniform(0.2, 0.8, 4)
+        v = rng.uniform(-1.0, 1.0, 4)
+        stamp, now = 0.005 * k, 0.005 * k + 0.003
+        p.observe(q, v, stamp, 0.005)
+        p.predict(q, v, stamp, now + 0.005, 0.005)
+        p.record(now, rng.uniform(-5.0, 5.0, 4))
+    assert len(calls) == 20
