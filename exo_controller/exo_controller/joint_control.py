@@ -363,6 +363,7 @@ class JointControlLoop:
         self._vsd_any = bool(vsd_on.any())
         self.htf = HtfSmoother(n, int(params.htf_steps), params.htf_step_threshold_nm)
         self._effort_limit = np.asarray(robot.effort_limit, dtype=float).tolist()
+        self._clamp_message: dict = {}
         self.predictor = None
         if params.delay_compensation and self.law is not Law.POSITION:
             self.predictor = StatePredictor(
@@ -667,8 +668,13 @@ class JointControlLoop:
             tau, clamped = clamp_effort(tau, self.robot.effort_limit)
             self._clamped = True
             level = max(level, Level.WARN)
-            problems.append('effort clamped to the URDF limits on '
-                            f'{[name for name, c in zip(self.names, clamped.tolist()) if c]}')
+            key = tuple(clamped.tolist())
+            message = self._clamp_message.get(key)
+            if message is None:     # one per set of clamped joints (a clamp lasts many cycles)
+                message = self._clamp_message[key] = (
+                    'effort clamped to the URDF limits on '
+                    f'{[name for name, c in zip(self.names, key) if c]}')
+            problems.append(message)
         else:
             self._clamped = False
         out = np.array(tau) if smoothed else self.htf.step(tau)

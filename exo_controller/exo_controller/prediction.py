@@ -87,20 +87,20 @@ class StatePredictor:
 
     def observe(self, q, v, stamp_s: float, command_delay_s: float) -> None:
         """A new measurement: update the acceleration bias from the previous one's prediction."""
-        last, self._last = self._last, (np.array(q, dtype=float), np.array(v, dtype=float),
+        v_list = np.asarray(v, dtype=float).tolist()
+        last, self._last = self._last, (np.asarray(q, dtype=float).tolist(), v_list,
                                         float(stamp_s))
         if last is None or not self._tau:
             return
         dt = stamp_s - last[2]
         if not 0.0 < dt <= self.max_horizon_s:
             return
-        _, v_pred = self._integrate(last[0], last[1], last[2], dt, command_delay_s)
+        v_pred = self._integrate(last[0], last[1], last[2], dt, command_delay_s, lists=True)[1]
         alpha = dt / (dt + self.bias_time_constant_s)
         limit = self.max_bias_rad_s2
         # per joint: clip(bias + alpha (residual - bias), +-limit), residual = (v - v_pred) / dt
         self.bias = np.array([min(max(b + alpha * ((v_i - p_i) / dt - b), -limit), limit)
-                              for b, v_i, p_i in zip(self.bias.tolist(), self._last[1].tolist(),
-                                                     v_pred.tolist())])
+                              for b, v_i, p_i in zip(self.bias.tolist(), v_list, v_pred)])
 
     def record(self, sent_s: float, tau: np.ndarray) -> None:
         """A torque command sent at `sent_s` (loop time base)."""
@@ -142,8 +142,10 @@ class StatePredictor:
         return minv, pin.nonLinearEffects(self.model, self.data, q_arr, v_arr), \
             minv.diagonal().tolist()
 
-    def _integrate(self, q, v, t: float, horizon: float, command_delay_s: float, bias=None):
-        """Semi-implicit Euler over `horizon` from (q, v) at `t`; fresh arrays (q, v).
+    def _integrate(self, q, v, t: float, horizon: float, command_delay_s: float, bias=None,
+                   lists: bool = False):
+        """Semi-implicit Euler over `horizon` from (q, v) at `t`; fresh arrays (q, v), or
+        lists if `lists`.
 
         The model terms M^-1 and h = C v + g are evaluated once per `MODEL_SUBSTEPS` substeps
         (at the start of each such segment, the first at the given state) instead of one ABA
@@ -158,8 +160,8 @@ class StatePredictor:
         """
         n_steps = max(1, int(math.ceil(horizon / self.step_s - 1e-9)))
         h = horizon / n_steps
-        q_list = np.asarray(q, dtype=float).tolist()
-        v_list = np.asarray(v, dtype=float).tolist()
+        q_list = list(q) if isinstance(q, list) else np.asarray(q, dtype=float).tolist()
+        v_list = list(v) if isinstance(v, list) else np.asarray(v, dtype=float).tolist()
         sent, taus = self._sent, self._tau
         # torque acting at each substep's middle: the last one sent command_delay_s before it
         t_act = t + 0.5 * h - command_delay_s
@@ -213,4 +215,4 @@ class StatePredictor:
                         elif q_i > hi:
                             q_i, v_i = hi, (v_i if v_i < 0.0 else 0.0)
                 q_list[i], v_list[i] = q_i, v_i
-        return np.array(q_list), np.array(v_list)
+        return (q_list, v_list) if lists else (np.array(q_list), np.array(v_list))
