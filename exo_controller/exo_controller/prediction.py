@@ -128,19 +128,19 @@ class StatePredictor:
         return q, v, horizon
 
     def _model_terms(self, q: list, v: list) -> tuple:
-        """(M(q)^-1, h(q, v) = C(q, v) v + g(q), diag(M(q)^-1) as a list) at one state; the
-        newest measured state's are kept, since the next cycle's `observe` starts from the
-        state this cycle's `predict` started from."""
+        """(M(q)^-1, -M(q)^-1 h(q, v) with h = C(q, v) v + g(q), diag(M(q)^-1)) at one state,
+        the last two as lists; the newest measured state's are kept, since the next cycle's
+        `observe` starts from the state this cycle's `predict` started from."""
         key = (tuple(q), tuple(v))
         if self._terms_key != key:
             self._terms_key, self._terms = key, self._evaluate(q, v)
         return self._terms
 
     def _evaluate(self, q: list, v: list) -> tuple:
-        q_arr, v_arr = np.array(q), np.array(v)
+        q_arr = np.array(q)
         minv = pin.computeMinverse(self.model, self.data, q_arr)
-        return minv, pin.nonLinearEffects(self.model, self.data, q_arr, v_arr), \
-            minv.diagonal().tolist()
+        nle = pin.nonLinearEffects(self.model, self.data, q_arr, np.array(v))
+        return minv, (-minv.dot(nle)).tolist(), minv.diagonal().tolist()
 
     def _integrate(self, q, v, t: float, horizon: float, command_delay_s: float, bias=None,
                    lists: bool = False):
@@ -152,7 +152,7 @@ class StatePredictor:
         per substep: over 10 ms the arm moves too little for them to change much
         (tests/exo_controller/test_prediction.py bounds the difference to the ABA integrator
         it replaced, the arm's own fine-step motion being the reference). Within a segment
-        the substep accelerations ``qdd_k = M^-1 (tau(t_k) - h) + bias`` are then known
+        the substep accelerations ``qdd_k = M^-1 tau(t_k) + (-M^-1 h + bias)`` are then known
         beforehand and the joints decouple, so each joint runs its substeps in plain floats
         (a 4- to 6-element numpy operation costs more than its arithmetic), the operations
         in the same order as the vector form ``v += h qdd; v *= visc; v -= clip(v, -dv, dv);
@@ -174,19 +174,20 @@ class StatePredictor:
                 i += 1
             index.append(i)
         friction, lower, upper = self._friction, self._lower, self._upper
+        bias_list = None if bias is None else np.asarray(bias, dtype=float).tolist()
         segment = self.MODEL_SUBSTEPS
         for k0 in range(0, n_steps, segment):
             steps = index[k0:k0 + segment]
-            minv, nle, minv_diag = (self._model_terms(q_list, v_list) if k0 == 0
-                                    else self._evaluate(q_list, v_list))
-            # each command's acceleration (M^-1 symmetric), then per substep
+            minv, free, minv_diag = (self._model_terms(q_list, v_list) if k0 == 0
+                                     else self._evaluate(q_list, v_list))
+            if bias_list is not None:
+                free = [f + b for f, b in zip(free, bias_list)]
+            # each command's acceleration M^-1 tau + (-M^-1 h + bias) (M^-1 symmetric), then
+            # per substep
             acc_of = {}
             for j in steps:
                 if j not in acc_of:
-                    acc = minv.dot(taus[j] - nle)
-                    if bias is not None:
-                        acc += bias
-                    acc_of[j] = acc.tolist()
+                    acc_of[j] = [a + f for a, f in zip(minv.dot(taus[j]).tolist(), free)]
             rows = [acc_of[j] for j in steps]
             for i, (q_i, v_i) in enumerate(zip(q_list, v_list)):
                 lo, hi = lower[i], upper[i]

@@ -29,7 +29,8 @@ def _stops(p, q, v):
 
 def vector_integrate(p: StatePredictor, q, v, t, horizon, command_delay_s, bias=None):
     """The vector form of `StatePredictor._integrate` (numpy on whole joint vectors): M^-1 and
-    h = C v + g evaluated at the start of every `MODEL_SUBSTEPS` substeps."""
+    h = C v + g evaluated at the start of every `MODEL_SUBSTEPS` substeps, the acceleration
+    M^-1 tau + (-M^-1 h + bias)."""
     n_steps = max(1, int(math.ceil(horizon / p.step_s - 1e-9)))
     h = horizon / n_steps
     q, v = np.array(q, dtype=float), np.array(v, dtype=float)
@@ -38,12 +39,12 @@ def vector_integrate(p: StatePredictor, q, v, t, horizon, command_delay_s, bias=
         if k % p.MODEL_SUBSTEPS == 0:
             data = p.model.createData()
             minv = pin.computeMinverse(p.model, data, q)
-            nle = pin.nonLinearEffects(p.model, data, q, v)
+            free = -minv.dot(pin.nonLinearEffects(p.model, data, q, v))
+            if bias is not None:
+                free = free + bias
             visc = 1.0 / (1.0 + h * p.viscous * np.diag(minv))
             dv = h * p.coulomb * np.diag(minv)
-        a = minv.dot(p._tau[index[k]] - nle)
-        if bias is not None:
-            a = a + bias
+        a = minv.dot(p._tau[index[k]]) + free
         v = v + h * a
         if p._friction:
             v = v * visc
