@@ -7,9 +7,10 @@ measured: d_s from the joint state's stamp (the instant of the measurement), d_c
 (command stamp to application, reported in its diagnostics). `StatePredictor` integrates the
 arm's own model, M(q) qdd + C(q, qd) qd + g(q) = tau, from the measured state over
 [stamp, now + d_c] (semi-implicit Euler; M^-1 and C qd + g from pinocchio once per 10 ms
-segment, the first at the measured state and shared with the next cycle's `observe`), with the torques this controller commanded over that interval, each
-taken to act d_c after it was sent. The law then acts on the state the arm will have when the
-command lands: a Smith predictor with the rigid-body model as the plant. What it cannot know
+segment, the first at the measured state and shared with the next cycle's `observe`), with
+the torques this controller commanded over that interval, each taken to act d_c after it was
+sent. The law then acts on the state the arm will have when the command lands: a Smith
+predictor with the rigid-body model as the plant. What it cannot know
 (the spread of the delays) is left to the delay budget of the gains (`delay_budget`). What the
 model lacks (a payload, friction beyond the configured viscous and Coulomb terms) shows as the difference between where the previous
 measurement predicted the arm and where the next one found it: `observe` turns it into a
@@ -110,10 +111,6 @@ class StatePredictor:
         self._tau.append(np.array(tau, dtype=float))
         if len(self._sent) > self._history:
             del self._sent[0], self._tau[0]
-
-    def _torque_at(self, t_s: float, command_delay_s: float) -> Optional[np.ndarray]:
-        i = bisect.bisect_right(self._sent, t_s - command_delay_s) - 1
-        return self._tau[max(i, 0)] if self._tau else None
 
     def predict(self, q, v, stamp_s: float, until_s: float,
                 command_delay_s: float) -> Tuple[np.ndarray, np.ndarray, float]:
