@@ -13,7 +13,9 @@ numpy costs about 1 us per call on these 6-vectors, more than the arithmetic. Th
 is outside, walks only the lines of the bounds a_u violates (one of them is active at the
 optimum) and clamps a_u's projection to each line's admissible segment; the LP walks the m
 bound lines facing the objective (one of them is active at the optimum) and takes each
-segment's downhill end. A tie between distinct vertices hands the LP to `min_sum_2d`, the
+segment's downhill end; the allocator runs the LP as a dual simplex over cable pairs instead
+(`min_sum_2d_simplex`, warm-started from the last optimal pair, the walk its fall-back for near
+ties and degenerate vertices). A tie between distinct vertices hands the LP to `min_sum_2d`, the
 numpy enumeration of every vertex candidate (the 4 C(m, 2) pairwise line intersections), whose
 order then picks the vertex; `min_norm_2d_enumerated` (all edge projections and vertices) is
 the QP's cross-check. A general QP/LP solver (OSQP, HiGHS) spends more time in its set-up and
@@ -29,7 +31,7 @@ from typing import Optional, Union
 import numpy as np
 
 __all__ = ['feasible_tol', 'min_norm_2d', 'min_norm_2d_enumerated', 'min_norm_2d_lists',
-           'min_sum_2d', 'min_sum_2d_lists', 'vertices_2d']
+           'min_sum_2d', 'min_sum_2d_lists', 'min_sum_2d_simplex', 'vertices_2d']
 
 _PARALLEL = 1e-12      # |det| of two line normals (unit-bounded rows of N) below this: parallel
 _REL_TOL = 1e-10       # bound tolerance relative to max(1 N, |t_max|)
@@ -275,3 +277,79 @@ def min_sum_2d_lists(t_p: list, n0: list, n1: list, t_min: list, t_max: list,
                 return 'tie'
     return t_best
 
+
+
+_SIMPLEX_STEPS = 24    # dual simplex pivots before min_sum_2d_simplex hands over to the walk
+_NO_TIE = 10.0         # the optimum's objective rise margin over the tie gap (rounding room)
+
+
+def min_sum_2d_simplex(t_p: list, n0: list, n1: list, t_min: list, t_max: list, tol: float,
+                       start: tuple = (0, 1)) -> tuple:
+    """`min_sum_2d_lists` by a dual simplex over cable pairs, warm-started from the pair
+    `start` (the last optimum's): (result as `min_sum_2d_lists`'s, the optimal pair or None).
+
+    Every non-parallel pair (i, j) with c = N^T 1 = mu_i n_i + mu_j n_j is dual feasible once
+    each cable sits on the bound its multiplier's sign picks (lower for mu > 0); a pivot brings
+    in the most violated bound and drops the basis cable the dual ratio test names, so the
+    total tension of the vertex rises to the optimum in a few pivots (none along a motion,
+    where the optimal pair rarely changes), against `min_sum_2d_lists`' m segment walks.
+    Empty polygon: no dropping candidate (dual unbounded). The vertex is accepted only when
+    its multipliers rule out a tie of the walk's rule (every other vertex at least _TIE_N
+    away costs more than its tie gap, by a margin: along the polygon the total rises
+    monotonically away from the optimum, so the two edges at it decide); near ties, vertices
+    with a third bound close by (short edges), parallel pairs and the
+    step limit run `min_sum_2d_lists` itself, so its answer, tie reports included, stands.
+    """
+    m = len(t_p)
+    c0, c1 = sum(n0), sum(n1)
+    i, j = start
+    for _ in range(_SIMPLEX_STEPS):
+        ai0, ai1, aj0, aj1 = n0[i], n1[i], n0[j], n1[j]
+        det = ai0 * aj1 - ai1 * aj0
+        if -_PARALLEL <= det <= _PARALLEL:
+            break
+        inv = 1.0 / det
+        mu_i = (c0 * aj1 - c1 * aj0) * inv
+        mu_j = (ai0 * c1 - ai1 * c0) * inv
+        if mu_i == 0.0 or mu_j == 0.0:
+            break
+        h_i = (t_min[i] if mu_i > 0.0 else t_max[i]) - t_p[i]
+        h_j = (t_min[j] if mu_j > 0.0 else t_max[j]) - t_p[j]
+        a0 = (h_i * aj1 - h_j * ai1) * inv
+        a1 = (ai0 * h_j - aj0 * h_i) * inv
+        t = [x + y * a0 + z * a1 for x, y, z in zip(t_p, n0, n1)]
+        worst, r, r_sign = tol, -1, 0.0
+        for k in range(m):
+            tk = t[k]
+            if tk < t_min[k] - worst:
+                worst, r, r_sign = t_min[k] - tk, k, -1.0
+            elif tk > t_max[k] + worst:
+                worst, r, r_sign = tk - t_max[k], k, 1.0
+        if r < 0:
+            # rise of the total along line i (away from j) per metre of T, times a lower
+            # bound on the length of the edge (no other bound within its slack: |n_k| <= 1)
+            slack = min([min(x - lo, hi - x) for k, (x, lo, hi) in
+                         enumerate(zip(t, t_min, t_max)) if k != i and k != j] or [_INF])
+            gap = _NO_TIE * _TIE_REL * max(1.0, abs(sum(t)))
+            rise_i = abs(mu_j * det) * min(slack, t_max[j] - t_min[j])
+            rise_j = abs(mu_i * det) * min(slack, t_max[i] - t_min[i])
+            if not (rise_i > gap * (ai0 * ai0 + ai1 * ai1) ** 0.5
+                    and rise_j > gap * (aj0 * aj0 + aj1 * aj1) ** 0.5):
+                break
+            t[i] = t_min[i] if mu_i > 0.0 else t_max[i]
+            t[j] = t_min[j] if mu_j > 0.0 else t_max[j]
+            return t, (i, j)
+        # the entering bound's outward normal g_r = r_sign n_r = alpha_i g_i + alpha_j g_j with
+        # g_i = -sign(mu_i) n_i; multipliers lambda = |mu| fall as t alpha, the first to 0 leaves
+        g0, g1 = r_sign * n0[r], r_sign * n1[r]
+        alpha_i = -(g0 * aj1 - g1 * aj0) * inv * (1.0 if mu_i > 0.0 else -1.0)
+        alpha_j = -(ai0 * g1 - ai1 * g0) * inv * (1.0 if mu_j > 0.0 else -1.0)
+        ratio_i = abs(mu_i) / alpha_i if alpha_i > 0.0 else _INF
+        ratio_j = abs(mu_j) / alpha_j if alpha_j > 0.0 else _INF
+        if ratio_i == _INF and ratio_j == _INF:
+            return None, None
+        if ratio_i <= ratio_j:
+            i = r
+        else:
+            j = r
+    return min_sum_2d_lists(t_p, n0, n1, t_min, t_max, tol), None

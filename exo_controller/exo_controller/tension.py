@@ -16,7 +16,7 @@ T = T_bar + N(A) m (Eqs. 3-4):
   A, tau and the bounds, warm-started from the previous solution; polishing makes the active
   set exact.
 - `min_sum`: the nullspace LP of Eq. 5, min c^T m over t_min <= T_bar + N m <= t_max: an optimal
-  vertex of the polygon when the nullspace is 2-D (`polygon_qp.min_sum_2d_lists`), HiGHS
+  vertex of the polygon when the nullspace is 2-D (`polygon_qp.min_sum_2d_simplex`), HiGHS
   otherwise. The paper's objective sum(m_i) depends on the arbitrary basis N(A); we use
   c = N^T 1, so the objective is the total tension 1^T T (basis independent; the same LP up to
   the constant 1^T T_bar).
@@ -59,7 +59,7 @@ from scipy.optimize import linprog
 from .errors import ControllerInputError
 from .feasibility import check_bounds, nullspace_split, nullspace_split_2d
 from .polygon_qp import (feasible_tol, min_norm_2d, min_norm_2d_lists, min_sum_2d,
-                         min_sum_2d_lists)
+                         min_sum_2d_simplex)
 from .safety import check_vector
 
 __all__ = ['AllocationMethod', 'AllocationResult', 'TensionSolver', 'TensionAllocator',
@@ -124,6 +124,7 @@ class TensionSolver:
         self.residual_tol_nm = float(residual_tol_nm)
         self.exact_2d = bool(exact_2d)
         self._bound_tol = feasible_tol(self.t_max)
+        self._sum_pair = (0, 1)           # min_sum's last optimal cable pair, the next start
         self._lo, self._hi = self.t_min.tolist(), self.t_max.tolist()
         self._polygon = self.exact_2d and n_cables == n_joints + 2 and self.method in (
             AllocationMethod.MIN_NORM, AllocationMethod.MIN_SUM)
@@ -209,7 +210,10 @@ class TensionSolver:
         if self.method is AllocationMethod.MIN_NORM:
             t = min_norm_2d_lists(t_bar, n0, n1, self._lo, self._hi, self._bound_tol)
             return (None, None) if t is None else (t, 'polygon min_norm')
-        t = min_sum_2d_lists(t_bar, n0, n1, self._lo, self._hi, self._bound_tol)
+        t, pair = min_sum_2d_simplex(t_bar, n0, n1, self._lo, self._hi, self._bound_tol,
+                                     self._sum_pair)
+        if pair is not None:
+            self._sum_pair = pair
         if t is None:
             return None, None
         return (None, 'general') if isinstance(t, str) else (t, 'polygon min_sum')

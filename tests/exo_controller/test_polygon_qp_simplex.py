@@ -1,0 +1,128 @@
+"""min_sum_2d_simplex (dual simplex over cable pairs, warm-started) against the segment walk
+min_sum_2d_lists it replaces on the allocator's path, the enumeration and HiGHS."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.optimize import linprog
+
+from exo_controller.feasibility import nullspace_split
+from exo_controller.polygon_qp import (feasible_tol, min_sum_2d, min_sum_2d_lists,
+                                       min_sum_2d_simplex)
+
+SAME_N = 1e-9     # [N] both are exact: they agree to rounding
+T_TOL = 1e-6      # [N] agreement with HiGHS
+
+
+@pytest.fixture(scope='module')
+def robot():
+    from exo_description.model import load_robot
+    return load_robot('cable4')
+
+
+def lists(t_bar, null_basis):
+    return t_bar.tolist(), null_basis[:, 0].tolist(), null_basis[:, 1].tolist()
+
+
+def assert_same(t_bar, null_basis, lo, hi, start):
+    """The simplex from `start` gives the walk's answer (vertex, None or 'tie'); returns the
+    simplex's (result, pair)."""
+    tol = feasible_tol(hi)
+    args = lists(t_bar, null_basis) + (lo.tolist(), hi.tolist(), tol)
+    walk = min_sum_2d_lists(*args)
+    got, pair = min_sum_2d_simplex(*args, start)
+    if isinstance(walk, list):
+        assert isinstance(got, list)
+        np.testing.assert_allclose(got, walk, rtol=0.0, atol=SAME_N)
+        assert pair is None or len(set(pair)) == 2
+    else:
+        assert got == walk and pair is None
+    return got, pair
+
+
+def random_start(rng, m=6):
+    i, j = rng.choice(m, size=2, replace=False)
+    return int(i), int(j)
+
+
+def test_simplex_matches_the_walk_and_highs_on_4000_cable4_states(robot):
+    """Random postures and torques (empty polygons among them), warm-started from the last
+    optimum as in the allocator and from random pairs; HiGHS on a fifth."""
+    rng = np.random.default_rng(11)
+    lo, hi = robot.tension_min, robot.tension_max
+    bounds = list(zip(lo, hi))
+    start, empty, warm = (0, 1), 0, 0
+    for index in range(4000):
+        jac = robot.cable_jacobian(rng.uniform(robot.lower, robot.upper))
+        noise = rng.choice([0.05, 0.5, 1.5])
+        tau = jac @ rng.uniform(lo, hi) + rng.normal(scale=noise, size=4)
+        t_bar, null_basis, _ = nullspace_split(jac, tau)
+        got, pair = assert_same(t_bar, null_basis, lo, hi,
+                                start if index % 2 else random_start(rng))
+        if pair is not None:
+            start, warm = pair, warm + 1
+        if got is None:
+            empty += 1
+        if index % 5 == 0:
+            lp = linprog(np.ones(6), A_eq=jac, b_eq=tau, bounds=bounds, method='highs')
+            assert (lp.status == 0) == (got is not None)
+            if got is not None:
+                assert sum(got) == pytest.approx(lp.fun, abs=T_TOL)
+    assert 300 <= empty <= 1200
+    assert warm >= 2500                 # the simplex itself answers, not its fall-back
+
+
+def test_simplex_along_a_motion_keeps_its_pair(robot):
+    """Consecutive states of a smooth motion: the warm start is mostly optimal already."""
+    q0 = robot.inverse_kinematics(np.array([-0.4731, -0.1698, 0.2536]))
+    q1 = robot.inverse_kinematics(np.array([-0.4321, -0.2044, 0.3156]))
+    lo, hi = robot.tension_min, robot.tension_max
+    start, same = (0, 1), 0
+    for s in np.linspace(0.0, 1.0, 400):
+        q = q0 + s * (q1 - q0)
+        jac = robot.cable_jacobian(q)
+        t_bar, null_basis, _ = nullspace_split(jac, robot.gravity_torque(q))
+        _, pair = assert_same(t_bar, null_basis, lo, hi, start)
+        assert pair is not None
+        same += set(pair) == set(start)
+        start = pair
+    assert same >= 390
+
+
+def test_simplex_on_degenerate_problems_and_ties():
+    """A cable fixed by tau (zero nullspace row), two parallel cables, two identical cables
+    (whole edges optimal: the walk's tie report must come out), tight bounds, every start."""
+    rng = np.random.default_rng(12)
+    ties = 0
+    for k in range(1500):
+        jac = rng.normal(scale=0.05, size=(4, 6))
+        lo = rng.uniform(0.0, 20.0, size=6)
+        hi = lo + rng.uniform(5.0, 150.0, size=6)
+        if k % 3 == 0:
+            jac[:, 5] = 0.0
+            jac[3, 5] = 0.05
+            jac[:, 4] = 2.0 * jac[:, 3]
+        elif k % 3 == 1:
+            jac[:, 2] = jac[:, 1]
+        tau = jac @ rng.uniform(lo - 10.0, hi + 10.0)
+        t_bar, null_basis, _ = nullspace_split(jac, tau)
+        if null_basis.shape[1] != 2:
+            continue
+        got, _ = assert_same(t_bar, null_basis, lo, hi, random_start(rng))
+        ties += got == 'tie'
+        if isinstance(got, list):
+            ref = min_sum_2d(t_bar, null_basis, lo, hi, feasible_tol(hi))
+            assert sum(got) == pytest.approx(float(ref.sum()), abs=SAME_N)
+    assert ties >= 100
+
+
+def test_simplex_reports_an_empty_polygon_and_never_nan():
+    rng = np.random.default_rng(13)
+    lo, hi = np.full(6, 5.0), np.full(6, 100.0)
+    for _ in range(300):
+        jac = rng.normal(scale=0.05, size=(4, 6))
+        tau = jac @ rng.uniform(150.0, 200.0, size=6)          # every cable above t_max
+        t_bar, null_basis, _ = nullspace_split(jac, tau)
+        got, pair = assert_same(t_bar, null_basis, lo, hi, random_start(rng))
+        if got is not None:
+            assert all(np.isfinite(got))
