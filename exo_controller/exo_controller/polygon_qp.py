@@ -31,7 +31,8 @@ from typing import Optional, Union
 import numpy as np
 
 __all__ = ['feasible_tol', 'min_norm_2d', 'min_norm_2d_enumerated', 'min_norm_2d_lists',
-           'min_sum_2d', 'min_sum_2d_lists', 'min_sum_2d_simplex', 'vertices_2d']
+           'min_norm_2d_dual', 'min_sum_2d', 'min_sum_2d_lists', 'min_sum_2d_simplex',
+           'vertices_2d']
 
 _PARALLEL = 1e-12      # |det| of two line normals (unit-bounded rows of N) below this: parallel
 _REL_TOL = 1e-10       # bound tolerance relative to max(1 N, |t_max|)
@@ -353,3 +354,71 @@ def min_sum_2d_simplex(t_p: list, n0: list, n1: list, t_min: list, t_max: list, 
         else:
             j = r
     return min_sum_2d_lists(t_p, n0, n1, t_min, t_max, tol), None
+
+
+_DUAL_STEPS = 24       # Goldfarb-Idnani steps before min_norm_2d_dual hands over to the walk
+
+
+def min_norm_2d_dual(t_p: list, n0: list, n1: list, t_min: list, t_max: list,
+                     tol: float) -> Optional[list]:
+    """`min_norm_2d_lists` by the dual active-set method of Goldfarb and Idnani (Math. Prog.
+    27, 1983) in the plane: from the unconstrained minimum t_u, add the most violated bound,
+    step in the primal and the multipliers, drop a bound whose multiplier reaches 0; at most two
+    bounds are active. An empty polygon shows as a violated bound no step can reach (the
+    multipliers unbounded), usually after two or three steps, where the walk of
+    `_nearest_on_violated_lines` tries every violated line first. Degenerate steps past
+    _DUAL_STEPS run the walk itself.
+    """
+    a0 = -sum(map(mul, n0, t_p))
+    a1 = -sum(map(mul, n1, t_p))
+    t_u = [t + x * a0 + y * a1 for t, x, y in zip(t_p, n0, n1)]
+    m = len(t_u)
+    d0 = d1 = 0.0                        # a - a_u
+    active = []                          # [cable, outward normal g0, g1, multiplier]
+    t = t_u
+    for _ in range(_DUAL_STEPS):
+        worst, r, sign = tol, -1, 0.0
+        for k in range(m):
+            tk = t[k]
+            if tk < t_min[k] - worst:
+                worst, r, sign = t_min[k] - tk, k, -1.0
+            elif tk > t_max[k] + worst:
+                worst, r, sign = tk - t_max[k], k, 1.0
+        if r < 0:
+            return t
+        g0, g1 = sign * n0[r], sign * n1[r]
+        violation, added = worst, 0.0
+        while True:
+            if not active:
+                z0, z1, rho = g0, g1, ()
+            elif len(active) == 1:
+                _, p0, p1, _ = active[0]
+                pp = p0 * p0 + p1 * p1
+                rho = ((g0 * p0 + g1 * p1) / pp,)
+                z0, z1 = g0 - rho[0] * p0, g1 - rho[0] * p1
+            else:
+                (_, p0, p1, _), (_, q0, q1, _) = active
+                det = p0 * q1 - p1 * q0
+                rho = ((g0 * q1 - g1 * q0) / det, (p0 * g1 - p1 * g0) / det)
+                z0 = z1 = 0.0
+            zz = z0 * z0 + z1 * z1
+            full = violation / zz if zz > _PARALLEL else _INF
+            partial, block = _INF, -1
+            for index, (entry, coef) in enumerate(zip(active, rho)):
+                if coef > 0.0 and entry[3] / coef < partial:
+                    partial, block = entry[3] / coef, index
+            if full == _INF and partial == _INF:
+                return None
+            step = full if full <= partial else partial
+            d0 -= step * z0
+            d1 -= step * z1
+            violation -= step * zz
+            added += step
+            for entry, coef in zip(active, rho):
+                entry[3] -= step * coef
+            if full <= partial:
+                active.append([r, g0, g1, added])
+                break
+            del active[block]
+        t = [x + y * d0 + w * d1 for x, y, w in zip(t_u, n0, n1)]
+    return _nearest_on_violated_lines(t_u, n0, n1, t_min, t_max, tol)

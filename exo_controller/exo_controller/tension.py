@@ -10,8 +10,8 @@ T = T_bar + N(A) m (Eqs. 3-4):
 
 - `min_norm`: min ||T||^2. When the nullspace is 2-D (m = n + 2 cables and A of full rank, as
   on cable4) the admissible m form a convex polygon and the QP is solved exactly in plain floats
-  after one LAPACK SVD (`feasibility.nullspace_split_2d`, `polygon_qp.min_norm_2d_lists`, about
-  20 us with the checks). Otherwise a QP solved by
+  after one LAPACK SVD (`feasibility.nullspace_split_2d`, `polygon_qp.min_norm_2d_dual`, a
+  dual active-set method in the plane, about 20 us with the checks). Otherwise a QP solved by
   OSQP, set up once per allocator (the sparsity of [A; I] is fixed); every call only `update`s
   A, tau and the bounds, warm-started from the previous solution; polishing makes the active
   set exact.
@@ -58,7 +58,7 @@ from scipy.optimize import linprog
 
 from .errors import ControllerInputError
 from .feasibility import check_bounds, nullspace_split, nullspace_split_2d
-from .polygon_qp import (feasible_tol, min_norm_2d, min_norm_2d_lists, min_sum_2d,
+from .polygon_qp import (feasible_tol, min_norm_2d, min_norm_2d_dual, min_sum_2d,
                          min_sum_2d_simplex)
 from .safety import check_vector
 
@@ -208,7 +208,7 @@ class TensionSolver:
         tie (`_min_sum` then decides as before)."""
         t_bar, n0, n1 = split
         if self.method is AllocationMethod.MIN_NORM:
-            t = min_norm_2d_lists(t_bar, n0, n1, self._lo, self._hi, self._bound_tol)
+            t = min_norm_2d_dual(t_bar, n0, n1, self._lo, self._hi, self._bound_tol)
             return (None, None) if t is None else (t, 'polygon min_norm')
         t, pair = min_sum_2d_simplex(t_bar, n0, n1, self._lo, self._hi, self._bound_tol,
                                      self._sum_pair)
@@ -617,8 +617,18 @@ _GRAM_RTOL = 1e-6     # Cholesky pivot / diagonal below this: leave the sub-solv
 
 
 def _chol_solve(gram: list, rhs: list) -> Optional[list]:
-    """z with gram z = rhs (k x k nested lists, symmetric positive definite) by Cholesky; None
-    when a pivot is below _GRAM_RTOL of its diagonal entry (singular or ill conditioned)."""
+    """z with gram z = rhs (k x k nested lists, symmetric positive definite; only the lower
+    triangle is read) by Cholesky; None when a pivot is below _GRAM_RTOL of its diagonal entry
+    (singular or ill conditioned). k <= 4 runs unrolled code (`_chol1`..`_chol4`, the same
+    operations in the same order, so the same bits), about 4x faster than the loops."""
+    k = len(rhs)
+    if 0 < k <= 4:
+        return _CHOL_UNROLLED[k](gram, rhs)
+    return _chol_loops(gram, rhs)
+
+
+def _chol_loops(gram: list, rhs: list) -> Optional[list]:
+    """`_chol_solve` for any k by loops."""
     k = len(rhs)
     low = [[0.0] * k for _ in range(k)]
     for i in range(k):
@@ -647,6 +657,104 @@ def _chol_solve(gram: list, rhs: list) -> Optional[list]:
             s -= low[p][i] * y[p]
         y[i] = s / low[i][i]
     return y
+
+
+def _chol1(g: list, r: list) -> Optional[list]:
+    """`_chol_solve` for k = 1, unrolled (the same operations in the same order)."""
+    g0, = g
+    s = g0[0]
+    if s <= _GRAM_RTOL * g0[0]:
+        return None
+    l00 = s ** 0.5
+    y0 = r[0] / l00
+    y0 = y0 / l00
+    return [y0]
+
+
+def _chol2(g: list, r: list) -> Optional[list]:
+    """`_chol_solve` for k = 2, unrolled (the same operations in the same order)."""
+    g0, g1 = g
+    s = g0[0]
+    if s <= _GRAM_RTOL * g0[0]:
+        return None
+    l00 = s ** 0.5
+    l10 = g1[0] / l00
+    s = g1[1] - l10 * l10
+    if s <= _GRAM_RTOL * g1[1]:
+        return None
+    l11 = s ** 0.5
+    y0 = r[0] / l00
+    y1 = (r[1] - l10 * y0) / l11
+    y1 = y1 / l11
+    y0 = (y0 - l10 * y1) / l00
+    return [y0, y1]
+
+
+def _chol3(g: list, r: list) -> Optional[list]:
+    """`_chol_solve` for k = 3, unrolled (the same operations in the same order)."""
+    g0, g1, g2 = g
+    s = g0[0]
+    if s <= _GRAM_RTOL * g0[0]:
+        return None
+    l00 = s ** 0.5
+    l10 = g1[0] / l00
+    s = g1[1] - l10 * l10
+    if s <= _GRAM_RTOL * g1[1]:
+        return None
+    l11 = s ** 0.5
+    l20 = g2[0] / l00
+    l21 = (g2[1] - l20 * l10) / l11
+    s = g2[2] - l20 * l20 - l21 * l21
+    if s <= _GRAM_RTOL * g2[2]:
+        return None
+    l22 = s ** 0.5
+    y0 = r[0] / l00
+    y1 = (r[1] - l10 * y0) / l11
+    y2 = (r[2] - l20 * y0 - l21 * y1) / l22
+    y2 = y2 / l22
+    y1 = (y1 - l21 * y2) / l11
+    y0 = (y0 - l10 * y1 - l20 * y2) / l00
+    return [y0, y1, y2]
+
+
+def _chol4(g: list, r: list) -> Optional[list]:
+    """`_chol_solve` for k = 4, unrolled (the same operations in the same order)."""
+    g0, g1, g2, g3 = g
+    s = g0[0]
+    if s <= _GRAM_RTOL * g0[0]:
+        return None
+    l00 = s ** 0.5
+    l10 = g1[0] / l00
+    s = g1[1] - l10 * l10
+    if s <= _GRAM_RTOL * g1[1]:
+        return None
+    l11 = s ** 0.5
+    l20 = g2[0] / l00
+    l21 = (g2[1] - l20 * l10) / l11
+    s = g2[2] - l20 * l20 - l21 * l21
+    if s <= _GRAM_RTOL * g2[2]:
+        return None
+    l22 = s ** 0.5
+    l30 = g3[0] / l00
+    l31 = (g3[1] - l30 * l10) / l11
+    l32 = (g3[2] - l30 * l20 - l31 * l21) / l22
+    s = g3[3] - l30 * l30 - l31 * l31 - l32 * l32
+    if s <= _GRAM_RTOL * g3[3]:
+        return None
+    l33 = s ** 0.5
+    y0 = r[0] / l00
+    y1 = (r[1] - l10 * y0) / l11
+    y2 = (r[2] - l20 * y0 - l21 * y1) / l22
+    y3 = (r[3] - l30 * y0 - l31 * y1 - l32 * y2) / l33
+    y3 = y3 / l33
+    y2 = (y2 - l32 * y3) / l22
+    y1 = (y1 - l21 * y2 - l31 * y3) / l11
+    y0 = (y0 - l10 * y1 - l20 * y2 - l30 * y3) / l00
+    return [y0, y1, y2, y3]
+
+
+
+_CHOL_UNROLLED = (None, _chol1, _chol2, _chol3, _chol4)
 
 
 def bounded_least_squares(jacobian: np.ndarray, tau: np.ndarray, t_min: np.ndarray,

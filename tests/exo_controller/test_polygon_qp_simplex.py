@@ -1,5 +1,6 @@
-"""min_sum_2d_simplex (dual simplex over cable pairs, warm-started) against the segment walk
-min_sum_2d_lists it replaces on the allocator's path, the enumeration and HiGHS."""
+"""The allocator's 2-D solvers against the ones they replace on its path: min_sum_2d_simplex
+(dual simplex over cable pairs, warm-started) against the segment walk min_sum_2d_lists, the
+enumeration and HiGHS; min_norm_2d_dual (Goldfarb-Idnani) against the enumeration and OSQP."""
 from __future__ import annotations
 
 import numpy as np
@@ -7,8 +8,8 @@ import pytest
 from scipy.optimize import linprog
 
 from exo_controller.feasibility import nullspace_split
-from exo_controller.polygon_qp import (feasible_tol, min_sum_2d, min_sum_2d_lists,
-                                       min_sum_2d_simplex)
+from exo_controller.polygon_qp import (feasible_tol, min_norm_2d_dual, min_norm_2d_enumerated,
+                                       min_sum_2d, min_sum_2d_lists, min_sum_2d_simplex)
 
 SAME_N = 1e-9     # [N] both are exact: they agree to rounding
 T_TOL = 1e-6      # [N] agreement with HiGHS
@@ -126,3 +127,67 @@ def test_simplex_reports_an_empty_polygon_and_never_nan():
         got, pair = assert_same(t_bar, null_basis, lo, hi, random_start(rng))
         if got is not None:
             assert all(np.isfinite(got))
+
+
+def assert_same_norm(t_bar, null_basis, lo, hi):
+    """min_norm_2d_dual gives the enumeration's optimum (and its verdict)."""
+    tol = feasible_tol(hi)
+    got = min_norm_2d_dual(*lists(t_bar, null_basis), lo.tolist(), hi.tolist(), tol)
+    ref = min_norm_2d_enumerated(t_bar, null_basis, lo, hi, tol)
+    assert (got is None) == (ref is None)
+    if got is not None:
+        np.testing.assert_allclose(got, ref, rtol=0.0, atol=SAME_N)
+    return got
+
+
+def test_dual_min_norm_matches_the_enumeration_and_osqp_on_4000_cable4_states(robot):
+    """Inside, one and two bounds active, empty polygons; OSQP (tight) on a tenth."""
+    import osqp
+    import scipy.sparse as sp
+    rng = np.random.default_rng(14)
+    lo, hi = robot.tension_min, robot.tension_max
+    counts = {'inside': 0, 'bound': 0, 'empty': 0}
+    for index in range(4000):
+        jac = robot.cable_jacobian(rng.uniform(robot.lower, robot.upper))
+        noise = rng.choice([0.05, 0.5, 1.5])
+        tau = jac @ rng.uniform(lo, hi) + rng.normal(scale=noise, size=4)
+        t_bar, null_basis, _ = nullspace_split(jac, tau)
+        got = assert_same_norm(t_bar, null_basis, lo, hi)
+        if got is None:
+            counts['empty'] += 1
+            continue
+        free = np.linalg.pinv(jac) @ tau
+        counts['inside' if np.allclose(got, free, atol=1e-9) else 'bound'] += 1
+        if index % 10 == 0:
+            qp = osqp.OSQP()
+            qp.setup(P=sp.csc_matrix(np.eye(6)), q=np.zeros(6),
+                     A=sp.csc_matrix(np.vstack([jac, np.eye(6)])),
+                     l=np.concatenate([tau, lo]), u=np.concatenate([tau, hi]), verbose=False,
+                     eps_abs=1e-10, eps_rel=1e-10, max_iter=100000, polishing=True)
+            np.testing.assert_allclose(got, qp.solve(raise_error=False).x, rtol=0.0,
+                                       atol=T_TOL)
+    assert min(counts.values()) >= 300, counts
+
+
+def test_dual_min_norm_on_degenerate_problems():
+    """A zero nullspace row, parallel cables, identical cables, tight bounds, far outside."""
+    rng = np.random.default_rng(15)
+    checked = 0
+    for k in range(1500):
+        jac = rng.normal(scale=0.05, size=(4, 6))
+        lo = rng.uniform(0.0, 20.0, size=6)
+        hi = lo + rng.uniform(0.5, 150.0, size=6)
+        if k % 3 == 0:
+            jac[:, 5] = 0.0
+            jac[3, 5] = 0.05
+            jac[:, 4] = 2.0 * jac[:, 3]
+        elif k % 3 == 1:
+            jac[:, 2] = jac[:, 1]
+        spread = 10.0 if k % 2 else 80.0
+        tau = jac @ rng.uniform(lo - spread, hi + spread)
+        t_bar, null_basis, _ = nullspace_split(jac, tau)
+        if null_basis.shape[1] != 2:
+            continue
+        got = assert_same_norm(t_bar, null_basis, lo, hi)
+        checked += got is not None
+    assert checked >= 300

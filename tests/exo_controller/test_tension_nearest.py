@@ -89,3 +89,22 @@ def test_nan_torque_is_rejected_naming_the_field():
         solver.nearest(np.full((4, 6), 0.05), [np.nan, 0.0, 0.0, 0.0])
     with pytest.raises(ControllerInputError, match='jacobian'):
         solver.nearest(np.full((4, 6), np.nan), [0.0, 0.0, 0.0, 0.0])
+
+
+def test_unrolled_cholesky_gives_the_loops_bits():
+    """_chol_solve's unrolled k <= 4 code against the loops: the same bits, the same None on
+    singular or ill-conditioned matrices (the pivot rule decides scipy's lstsq steps)."""
+    from exo_controller.tension import _chol_loops, _chol_solve
+    rng = np.random.default_rng(21)
+    nones = 0
+    for k in (1, 2, 3, 4):
+        for trial in range(500):
+            a = rng.normal(size=(k + 2, k))
+            if trial % 4 == 0:
+                a[:, -1] = a[:, 0] * rng.uniform(0.5, 2.0) + rng.normal(scale=1e-5, size=k + 2)
+            gram = (a.T @ a).tolist()
+            rhs = rng.normal(size=k).tolist()
+            got, ref = _chol_solve(gram, rhs), _chol_loops(gram, rhs)
+            assert got == ref
+            nones += got is None
+    assert nones >= 100
