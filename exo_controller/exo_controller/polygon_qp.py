@@ -285,7 +285,7 @@ _NO_TIE = 10.0         # the optimum's objective rise margin over the tie gap (r
 
 
 def min_sum_2d_simplex(t_p: list, n0: list, n1: list, t_min: list, t_max: list, tol: float,
-                       start: tuple = (0, 1)) -> tuple:
+                       start: tuple = (0, 1), certificate: Optional[list] = None) -> tuple:
     """`min_sum_2d_lists` by a dual simplex over cable pairs, warm-started from the pair
     `start` (the last optimum's): (result as `min_sum_2d_lists`'s, the optimal pair or None).
 
@@ -300,6 +300,8 @@ def min_sum_2d_simplex(t_p: list, n0: list, n1: list, t_min: list, t_max: list, 
     monotonically away from the optimum, so the two edges at it decide); near ties, vertices
     with a third bound close by (short edges), parallel pairs and the
     step limit run `min_sum_2d_lists` itself, so its answer, tie reports included, stands.
+    On an empty polygon a list `certificate` receives the proving bounds as
+    `min_norm_2d_dual`'s.
     """
     m = len(t_p)
     c0, c1 = sum(n0), sum(n1)
@@ -348,6 +350,8 @@ def min_sum_2d_simplex(t_p: list, n0: list, n1: list, t_min: list, t_max: list, 
         ratio_i = abs(mu_i) / alpha_i if alpha_i > 0.0 else _INF
         ratio_j = abs(mu_j) / alpha_j if alpha_j > 0.0 else _INF
         if ratio_i == _INF and ratio_j == _INF:
+            if certificate is not None:
+                certificate[:] = [(i, mu_i < 0.0), (j, mu_j < 0.0), (r, r_sign > 0.0)]
             return None, None
         if ratio_i <= ratio_j:
             i = r
@@ -360,21 +364,22 @@ _DUAL_STEPS = 24       # Goldfarb-Idnani steps before min_norm_2d_dual hands ove
 
 
 def min_norm_2d_dual(t_p: list, n0: list, n1: list, t_min: list, t_max: list,
-                     tol: float) -> Optional[list]:
+                     tol: float, certificate: Optional[list] = None) -> Optional[list]:
     """`min_norm_2d_lists` by the dual active-set method of Goldfarb and Idnani (Math. Prog.
     27, 1983) in the plane: from the unconstrained minimum t_u, add the most violated bound,
     step in the primal and the multipliers, drop a bound whose multiplier reaches 0; at most two
     bounds are active. An empty polygon shows as a violated bound no step can reach (the
     multipliers unbounded), usually after two or three steps, where the walk of
     `_nearest_on_violated_lines` tries every violated line first. Degenerate steps past
-    _DUAL_STEPS run the walk itself.
+    _DUAL_STEPS run the walk itself. On an empty polygon a list `certificate` receives the
+    bounds that prove it, (cable, upper bound?) pairs: the active ones and the unreachable one.
     """
     a0 = -sum(map(mul, n0, t_p))
     a1 = -sum(map(mul, n1, t_p))
     t_u = [t + x * a0 + y * a1 for t, x, y in zip(t_p, n0, n1)]
     m = len(t_u)
     d0 = d1 = 0.0                        # a - a_u
-    active = []                          # [cable, outward normal g0, g1, multiplier]
+    active = []                          # [cable, outward normal g0, g1, multiplier, upper?]
     t = t_u
     for _ in range(_DUAL_STEPS):
         worst, r, sign = tol, -1, 0.0
@@ -392,12 +397,12 @@ def min_norm_2d_dual(t_p: list, n0: list, n1: list, t_min: list, t_max: list,
             if not active:
                 z0, z1, rho = g0, g1, ()
             elif len(active) == 1:
-                _, p0, p1, _ = active[0]
+                _, p0, p1, _, _ = active[0]
                 pp = p0 * p0 + p1 * p1
                 rho = ((g0 * p0 + g1 * p1) / pp,)
                 z0, z1 = g0 - rho[0] * p0, g1 - rho[0] * p1
             else:
-                (_, p0, p1, _), (_, q0, q1, _) = active
+                (_, p0, p1, _, _), (_, q0, q1, _, _) = active
                 det = p0 * q1 - p1 * q0
                 rho = ((g0 * q1 - g1 * q0) / det, (p0 * g1 - p1 * g0) / det)
                 z0 = z1 = 0.0
@@ -408,6 +413,8 @@ def min_norm_2d_dual(t_p: list, n0: list, n1: list, t_min: list, t_max: list,
                 if coef > 0.0 and entry[3] / coef < partial:
                     partial, block = entry[3] / coef, index
             if full == _INF and partial == _INF:
+                if certificate is not None:
+                    certificate[:] = [(e[0], e[4]) for e in active] + [(r, sign > 0.0)]
                 return None
             step = full if full <= partial else partial
             d0 -= step * z0
@@ -417,7 +424,7 @@ def min_norm_2d_dual(t_p: list, n0: list, n1: list, t_min: list, t_max: list,
             for entry, coef in zip(active, rho):
                 entry[3] -= step * coef
             if full <= partial:
-                active.append([r, g0, g1, added])
+                active.append([r, g0, g1, added, sign > 0.0])
                 break
             del active[block]
         t = [x + y * d0 + w * d1 for x, y, w in zip(t_u, n0, n1)]

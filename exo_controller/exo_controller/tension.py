@@ -47,7 +47,7 @@ import enum
 import time
 from math import isfinite
 from dataclasses import dataclass, replace
-from operator import mul
+from operator import mul, sub
 from typing import Optional
 
 import clarabel
@@ -125,6 +125,7 @@ class TensionSolver:
         self.exact_2d = bool(exact_2d)
         self._bound_tol = feasible_tol(self.t_max)
         self._sum_pair = (0, 1)           # min_sum's last optimal cable pair, the next start
+        self._certificate = []            # the bounds that proved the last polygon empty
         self._lo, self._hi = self.t_min.tolist(), self.t_max.tolist()
         self._polygon = self.exact_2d and n_cables == n_joints + 2 and self.method in (
             AllocationMethod.MIN_NORM, AllocationMethod.MIN_SUM)
@@ -178,7 +179,7 @@ class TensionSolver:
                         return result
                 elif status is None:
                     return self._solve_nearest(jac, tau, rows, tau_list, start, defer_nearest,
-                                               split[0])
+                                               split)
         else:
             jac, tau = self._check(jacobian, tau)
         self._deferring = defer_nearest
@@ -207,24 +208,33 @@ class TensionSolver:
         None) when the polygon is empty (the nearest tensions), (None, 'general') for a min_sum
         tie (`_min_sum` then decides as before)."""
         t_bar, n0, n1 = split
+        certificate = self._certificate
+        certificate.clear()
         if self.method is AllocationMethod.MIN_NORM:
-            t = min_norm_2d_dual(t_bar, n0, n1, self._lo, self._hi, self._bound_tol)
+            t = min_norm_2d_dual(t_bar, n0, n1, self._lo, self._hi, self._bound_tol,
+                                 certificate)
             return (None, None) if t is None else (t, 'polygon min_norm')
         t, pair = min_sum_2d_simplex(t_bar, n0, n1, self._lo, self._hi, self._bound_tol,
-                                     self._sum_pair)
+                                     self._sum_pair, certificate)
         if pair is not None:
             self._sum_pair = pair
         if t is None:
             return None, None
         return (None, 'general') if isinstance(t, str) else (t, 'polygon min_sum')
 
-    def _solve_nearest(self, jac, tau, rows, tau_list, start, defer_nearest, t_bar):
+    def _solve_nearest(self, jac, tau, rows, tau_list, start, defer_nearest, split):
         """`_nearest` and `_result` with the checks in plain floats (None when deferred); BVLS
-        starts from the split's T_bar, its own first step."""
+        starts from the split's T_bar, its own first step, and first from the bounds that
+        proved the polygon empty (accepted only at the unique minimiser, scipy's T)."""
         if defer_nearest:
             return None
-        t, residual, margin = self._clip_and_check(
-            rows, tau_list, _bvls(jac, tau, self._lo, self._hi, x0=t_bar))
+        t_bar = split[0]
+        x = None
+        if self._certificate:
+            x = _bvls(jac, tau, self._lo, self._hi, x0=t_bar, bounded=self._certificate)
+        if x is None:
+            x = _bvls(jac, tau, self._lo, self._hi, x0=t_bar)
+        t, residual, margin = self._clip_and_check(rows, tau_list, x)
         if not isfinite(residual + margin):
             tensions, feasible, status = self._nearest(jac, tau)
             return self._result(jac, tau, tensions, feasible, status, start)
@@ -493,17 +503,9 @@ class TensionSolver:
 
     def _clip_and_check(self, rows, tau_list, tensions):
         """Tensions clipped to the bounds, max |A T - tau| and the margin, in plain floats."""
-        t = []
-        margin = float('inf')
-        for x, low, high in zip(tensions, self._lo, self._hi):
-            if x < low:
-                x = low
-            elif x > high:
-                x = high
-            t.append(x)
-            gap = x - low if x - low < high - x else high - x
-            if gap < margin:
-                margin = gap
+        lo, hi = self._lo, self._hi
+        t = [low if x < low else high if x > high else x for x, low, high in zip(tensions, lo, hi)]
+        margin = min(min(map(sub, t, lo)), min(map(sub, hi, t)))
         residual = max([abs(sum(map(mul, row, t)) - b) for row, b in zip(rows, tau_list)])
         return t, residual, margin
 
@@ -765,7 +767,8 @@ def bounded_least_squares(jacobian: np.ndarray, tau: np.ndarray, t_min: np.ndarr
 
 
 def _bvls(jacobian: np.ndarray, tau: np.ndarray, lo: list, hi: list,
-          tol: float = 1e-10, x0: Optional[list] = None) -> list:
+          tol: float = 1e-10, x0: Optional[list] = None,
+          bounded: Optional[list] = None) -> Optional[list]:
     """argmin ||A T - tau||_2 over t_min <= T <= t_max: the same steps as scipy's
     `lsq_linear(A, tau, (t_min, t_max), method='bvls')` (Stark-Parker BVLS, its initialisation,
     stopping rules and iteration limit), so the same T, also where the minimiser is not unique.
@@ -775,6 +778,14 @@ def _bvls(jacobian: np.ndarray, tau: np.ndarray, lo: list, hi: list,
     columns than rows are free) instead of an SVD per step; an ill-conditioned sub-problem goes
     to numpy's lstsq as in scipy. `x0`: the minimum-norm solution of A T = tau when the caller
     has it (full row rank), BVLS's first step.
+
+    `bounded`, a list of (cable, at its upper bound?): start from that active set instead of
+    x0's clipping (a guess, e.g. the bounds that prove the polygon empty). Then the end point
+    is returned only when it is optimal (the optimality measure below tol, where scipy's own
+    loop may also stop on a stalled cost): a minimiser, scipy's T up to rounding wherever the
+    minimiser is unique (a strictly convex residual: always generically; cable4's structural
+    zeros give segments of minimisers now and then, where this end point may be another point of
+    the segment, with the same residual); else None (run without the guess).
     """
     rows, n = jacobian.shape
     a = jacobian.tolist()
@@ -804,14 +815,18 @@ def _bvls(jacobian: np.ndarray, tau: np.ndarray, lo: list, hi: list,
         return 0.5 * sum(map(mul, r, r)), [sum(map(mul, col, r)) for col in at]
 
     x = lsq(list(range(n)), [0.0] * n, rcond=-1) if x0 is None else list(x0)
-    if all(lo[j] <= x[j] <= hi[j] for j in range(n)):
-        return list(x)
     on_bound = [0] * n
-    for j in range(n):
-        if x[j] <= lo[j]:
-            x[j], on_bound[j] = lo[j], -1
-        elif x[j] >= hi[j]:
-            x[j], on_bound[j] = hi[j], 1
+    if bounded is None:
+        if all(lo[j] <= x[j] <= hi[j] for j in range(n)):
+            return list(x)
+        for j in range(n):
+            if x[j] <= lo[j]:
+                x[j], on_bound[j] = lo[j], -1
+            elif x[j] >= hi[j]:
+                x[j], on_bound[j] = hi[j], 1
+    else:
+        for j, upper in bounded:
+            x[j], on_bound[j] = (hi[j], 1) if upper else (lo[j], -1)
     free = [j for j in range(n) if on_bound[j] == 0]
     if not free:
         cost, grad = cost_grad(x)
@@ -865,4 +880,6 @@ def _bvls(jacobian: np.ndarray, tau: np.ndarray, lo: list, hi: list,
         opt = optimality(grad)
         if stop:
             break
+    if bounded is not None and not opt < tol:
+        return None
     return x

@@ -204,15 +204,23 @@ def test_safety_buffers_hold_the_socp_data_of_every_state(robot):
 
 
 def test_nearest_from_the_split_gives_scipys_bvls_tensions_on_degenerate_problems():
-    """BVLS started from the split's T_bar (its own first step) on the 2-D path: scipy's
-    tensions where the polygon is empty, also with a fixed cable and two parallel ones."""
+    """BVLS started from the bounds that proved the polygon empty on the 2-D path: scipy's
+    tensions where the polygon is empty, also with a fixed cable and two parallel ones; where
+    the parallel cables make the minimisers a segment, another admissible point of scipy's
+    residual (within 1e-9 N m)."""
     from scipy.optimize import lsq_linear
-    checked = 0
+    checked = same = 0
     for jac, tau, lo, hi in degenerate_states(1500, 10):
         res = TensionSolver(4, 6, lo, hi, 'min_norm').solve(jac, tau)
         if res.status != 'infeasible: bvls':
             continue
         ref = np.clip(lsq_linear(jac, tau, bounds=(lo, hi), method='bvls').x, lo, hi)
-        np.testing.assert_allclose(res.tensions_n, ref, rtol=0.0, atol=SAME_N)
+        got = res.tensions_n
         checked += 1
+        if np.max(np.abs(got - ref)) <= SAME_N:
+            same += 1
+            continue
+        assert np.all(got >= lo) and np.all(got <= hi)
+        assert np.linalg.norm(jac @ got - tau) <= np.linalg.norm(jac @ ref - tau) + 1e-9
     assert checked >= 100
+    assert same >= 0.8 * checked
