@@ -107,6 +107,10 @@ def bench_min_norm_vs_highs(robot, count: int = 2000) -> None:
               f'{_verdict(qp[1] < 100.0)}')
         print(f'{"ratio OSQP warm / min_norm":<52s} median {osqp_line[0] / qp[0]:9.1f} x')
         ms = _line('min_sum, 2-D polygon vertices', t_sum)
+        if len(feasible) < len(t_sum):
+            _line('  the same, feasible instances only', [t for t, v in zip(t_sum, verdict_qp) if v])
+            _line('  the same, infeasible only (BVLS nearest)',
+                  [t for t, v in zip(t_sum, verdict_qp) if not v])
         lps = _line('scipy linprog HiGHS min 1^T T (baseline)', t_lp_sum)
         print(f'{"ratio HiGHS / min_sum":<52s} median {lps[0] / ms[0]:9.1f} x     '
               f'target >= 20x: {_verdict(lps[0] / ms[0] >= 20.0)}; p99 < 100 us: '

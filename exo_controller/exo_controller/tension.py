@@ -230,6 +230,8 @@ class TensionSolver:
             return None
         t_bar = split[0]
         x = None
+        if not self._certificate:      # e.g. min_sum's walk decided: the dual QP proves it too
+            min_norm_2d_dual(*split, self._lo, self._hi, self._bound_tol, self._certificate)
         if self._certificate:
             x = _bvls(jac, tau, self._lo, self._hi, x0=t_bar, bounded=self._certificate)
         if x is None:
