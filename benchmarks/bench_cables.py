@@ -108,7 +108,8 @@ def bench_min_norm_vs_highs(robot, count: int = 2000) -> None:
         print(f'{"ratio OSQP warm / min_norm":<52s} median {osqp_line[0] / qp[0]:9.1f} x')
         ms = _line('min_sum, 2-D polygon vertices', t_sum)
         if len(feasible) < len(t_sum):
-            _line('  the same, feasible instances only', [t for t, v in zip(t_sum, verdict_qp) if v])
+            _line('  the same, feasible instances only',
+                  [t for t, v in zip(t_sum, verdict_qp) if v])
             _line('  the same, infeasible only (BVLS nearest)',
                   [t for t, v in zip(t_sum, verdict_qp) if not v])
         lps = _line('scipy linprog HiGHS min 1^T T (baseline)', t_lp_sum)

@@ -11,10 +11,10 @@ T = T_bar + N(A) m (Eqs. 3-4):
 - `min_norm`: min ||T||^2. When the nullspace is 2-D (m = n + 2 cables and A of full rank, as
   on cable4) the admissible m form a convex polygon and the QP is solved exactly in plain floats
   after one LAPACK SVD (`feasibility.nullspace_split_2d`, `polygon_qp.min_norm_2d_dual`, a
-  dual active-set method in the plane, about 20 us with the checks). Otherwise a QP solved by
-  OSQP, set up once per allocator (the sparsity of [A; I] is fixed); every call only `update`s
-  A, tau and the bounds, warm-started from the previous solution; polishing makes the active
-  set exact.
+  dual active-set method in the plane, about 30 us with the checks on this VM). Otherwise a QP
+  solved by OSQP, set up once per allocator (the sparsity of [A; I] is fixed); every call only
+  `update`s A, tau and the bounds, warm-started from the previous solution; polishing makes the
+  active set exact.
 - `min_sum`: the nullspace LP of Eq. 5, min c^T m over t_min <= T_bar + N m <= t_max: an optimal
   vertex of the polygon when the nullspace is 2-D (`polygon_qp.min_sum_2d_simplex`), HiGHS
   otherwise. The paper's objective sum(m_i) depends on the arbitrary basis N(A); we use
