@@ -10,13 +10,13 @@ T = T_bar + N(A) m (Eqs. 3-4):
 
 - `min_norm`: min ||T||^2. When the nullspace is 2-D (m = n + 2 cables and A of full rank, as
   on cable4) the admissible m form a convex polygon and the QP is solved exactly in plain floats
-  after one LAPACK SVD (`feasibility.nullspace_split_2d`, `polygon_qp.min_norm_2d_lists`, about
-  20 us with the checks). Otherwise a QP solved by
-  OSQP, set up once per allocator (the sparsity of [A; I] is fixed); every call only `update`s
-  A, tau and the bounds, warm-started from the previous solution; polishing makes the active
-  set exact.
+  after one LAPACK SVD (`feasibility.nullspace_split_2d`, `polygon_qp.min_norm_2d_dual`, a
+  dual active-set method in the plane, about 30 us with the checks on this VM). Otherwise a QP
+  solved by OSQP, set up once per allocator (the sparsity of [A; I] is fixed); every call only
+  `update`s A, tau and the bounds, warm-started from the previous solution; polishing makes the
+  active set exact.
 - `min_sum`: the nullspace LP of Eq. 5, min c^T m over t_min <= T_bar + N m <= t_max: an optimal
-  vertex of the polygon when the nullspace is 2-D (`polygon_qp.min_sum_2d_lists`), HiGHS
+  vertex of the polygon when the nullspace is 2-D (`polygon_qp.min_sum_2d_simplex`), HiGHS
   otherwise. The paper's objective sum(m_i) depends on the arbitrary basis N(A); we use
   c = N^T 1, so the objective is the total tension 1^T T (basis independent; the same LP up to
   the constant 1^T T_bar).
@@ -47,7 +47,7 @@ import enum
 import time
 from math import isfinite
 from dataclasses import dataclass, replace
-from operator import mul
+from operator import mul, sub
 from typing import Optional
 
 import clarabel
@@ -58,8 +58,8 @@ from scipy.optimize import linprog
 
 from .errors import ControllerInputError
 from .feasibility import check_bounds, nullspace_split, nullspace_split_2d
-from .polygon_qp import (feasible_tol, min_norm_2d, min_norm_2d_lists, min_sum_2d,
-                         min_sum_2d_lists)
+from .polygon_qp import (feasible_tol, min_norm_2d, min_norm_2d_dual, min_sum_2d,
+                         min_sum_2d_simplex)
 from .safety import check_vector
 
 __all__ = ['AllocationMethod', 'AllocationResult', 'TensionSolver', 'TensionAllocator',
@@ -124,6 +124,8 @@ class TensionSolver:
         self.residual_tol_nm = float(residual_tol_nm)
         self.exact_2d = bool(exact_2d)
         self._bound_tol = feasible_tol(self.t_max)
+        self._sum_pair = (0, 1)           # min_sum's last optimal cable pair, the next start
+        self._certificate = []            # the bounds that proved the last polygon empty
         self._lo, self._hi = self.t_min.tolist(), self.t_max.tolist()
         self._polygon = self.exact_2d and n_cables == n_joints + 2 and self.method in (
             AllocationMethod.MIN_NORM, AllocationMethod.MIN_SUM)
@@ -177,7 +179,7 @@ class TensionSolver:
                         return result
                 elif status is None:
                     return self._solve_nearest(jac, tau, rows, tau_list, start, defer_nearest,
-                                               split[0])
+                                               split)
         else:
             jac, tau = self._check(jacobian, tau)
         self._deferring = defer_nearest
@@ -206,21 +208,35 @@ class TensionSolver:
         None) when the polygon is empty (the nearest tensions), (None, 'general') for a min_sum
         tie (`_min_sum` then decides as before)."""
         t_bar, n0, n1 = split
+        certificate = self._certificate
+        certificate.clear()
         if self.method is AllocationMethod.MIN_NORM:
-            t = min_norm_2d_lists(t_bar, n0, n1, self._lo, self._hi, self._bound_tol)
+            t = min_norm_2d_dual(t_bar, n0, n1, self._lo, self._hi, self._bound_tol,
+                                 certificate)
             return (None, None) if t is None else (t, 'polygon min_norm')
-        t = min_sum_2d_lists(t_bar, n0, n1, self._lo, self._hi, self._bound_tol)
+        t, pair = min_sum_2d_simplex(t_bar, n0, n1, self._lo, self._hi, self._bound_tol,
+                                     self._sum_pair, certificate)
+        if pair is not None:
+            self._sum_pair = pair
         if t is None:
             return None, None
         return (None, 'general') if isinstance(t, str) else (t, 'polygon min_sum')
 
-    def _solve_nearest(self, jac, tau, rows, tau_list, start, defer_nearest, t_bar):
+    def _solve_nearest(self, jac, tau, rows, tau_list, start, defer_nearest, split):
         """`_nearest` and `_result` with the checks in plain floats (None when deferred); BVLS
-        starts from the split's T_bar, its own first step."""
+        starts from the split's T_bar, its own first step, and first from the bounds that
+        proved the polygon empty (accepted only at the unique minimiser, scipy's T)."""
         if defer_nearest:
             return None
-        t, residual, margin = self._clip_and_check(
-            rows, tau_list, _bvls(jac, tau, self._lo, self._hi, x0=t_bar))
+        t_bar = split[0]
+        x = None
+        if not self._certificate:      # e.g. min_sum's walk decided: the dual QP proves it too
+            min_norm_2d_dual(*split, self._lo, self._hi, self._bound_tol, self._certificate)
+        if self._certificate:
+            x = _bvls(jac, tau, self._lo, self._hi, x0=t_bar, bounded=self._certificate)
+        if x is None:
+            x = _bvls(jac, tau, self._lo, self._hi, x0=t_bar)
+        t, residual, margin = self._clip_and_check(rows, tau_list, x)
         if not isfinite(residual + margin):
             tensions, feasible, status = self._nearest(jac, tau)
             return self._result(jac, tau, tensions, feasible, status, start)
@@ -489,17 +505,9 @@ class TensionSolver:
 
     def _clip_and_check(self, rows, tau_list, tensions):
         """Tensions clipped to the bounds, max |A T - tau| and the margin, in plain floats."""
-        t = []
-        margin = float('inf')
-        for x, low, high in zip(tensions, self._lo, self._hi):
-            if x < low:
-                x = low
-            elif x > high:
-                x = high
-            t.append(x)
-            gap = x - low if x - low < high - x else high - x
-            if gap < margin:
-                margin = gap
+        lo, hi = self._lo, self._hi
+        t = [low if x < low else high if x > high else x for x, low, high in zip(tensions, lo, hi)]
+        margin = min(min(map(sub, t, lo)), min(map(sub, hi, t)))
         residual = max([abs(sum(map(mul, row, t)) - b) for row, b in zip(rows, tau_list)])
         return t, residual, margin
 
@@ -613,8 +621,18 @@ _GRAM_RTOL = 1e-6     # Cholesky pivot / diagonal below this: leave the sub-solv
 
 
 def _chol_solve(gram: list, rhs: list) -> Optional[list]:
-    """z with gram z = rhs (k x k nested lists, symmetric positive definite) by Cholesky; None
-    when a pivot is below _GRAM_RTOL of its diagonal entry (singular or ill conditioned)."""
+    """z with gram z = rhs (k x k nested lists, symmetric positive definite; only the lower
+    triangle is read) by Cholesky; None when a pivot is below _GRAM_RTOL of its diagonal entry
+    (singular or ill conditioned). k <= 4 runs unrolled code (`_chol1`..`_chol4`, the same
+    operations in the same order, so the same bits), about 4x faster than the loops."""
+    k = len(rhs)
+    if 0 < k <= 4:
+        return _CHOL_UNROLLED[k](gram, rhs)
+    return _chol_loops(gram, rhs)
+
+
+def _chol_loops(gram: list, rhs: list) -> Optional[list]:
+    """`_chol_solve` for any k by loops."""
     k = len(rhs)
     low = [[0.0] * k for _ in range(k)]
     for i in range(k):
@@ -645,6 +663,104 @@ def _chol_solve(gram: list, rhs: list) -> Optional[list]:
     return y
 
 
+def _chol1(g: list, r: list) -> Optional[list]:
+    """`_chol_solve` for k = 1, unrolled (the same operations in the same order)."""
+    g0, = g
+    s = g0[0]
+    if s <= _GRAM_RTOL * g0[0]:
+        return None
+    l00 = s ** 0.5
+    y0 = r[0] / l00
+    y0 = y0 / l00
+    return [y0]
+
+
+def _chol2(g: list, r: list) -> Optional[list]:
+    """`_chol_solve` for k = 2, unrolled (the same operations in the same order)."""
+    g0, g1 = g
+    s = g0[0]
+    if s <= _GRAM_RTOL * g0[0]:
+        return None
+    l00 = s ** 0.5
+    l10 = g1[0] / l00
+    s = g1[1] - l10 * l10
+    if s <= _GRAM_RTOL * g1[1]:
+        return None
+    l11 = s ** 0.5
+    y0 = r[0] / l00
+    y1 = (r[1] - l10 * y0) / l11
+    y1 = y1 / l11
+    y0 = (y0 - l10 * y1) / l00
+    return [y0, y1]
+
+
+def _chol3(g: list, r: list) -> Optional[list]:
+    """`_chol_solve` for k = 3, unrolled (the same operations in the same order)."""
+    g0, g1, g2 = g
+    s = g0[0]
+    if s <= _GRAM_RTOL * g0[0]:
+        return None
+    l00 = s ** 0.5
+    l10 = g1[0] / l00
+    s = g1[1] - l10 * l10
+    if s <= _GRAM_RTOL * g1[1]:
+        return None
+    l11 = s ** 0.5
+    l20 = g2[0] / l00
+    l21 = (g2[1] - l20 * l10) / l11
+    s = g2[2] - l20 * l20 - l21 * l21
+    if s <= _GRAM_RTOL * g2[2]:
+        return None
+    l22 = s ** 0.5
+    y0 = r[0] / l00
+    y1 = (r[1] - l10 * y0) / l11
+    y2 = (r[2] - l20 * y0 - l21 * y1) / l22
+    y2 = y2 / l22
+    y1 = (y1 - l21 * y2) / l11
+    y0 = (y0 - l10 * y1 - l20 * y2) / l00
+    return [y0, y1, y2]
+
+
+def _chol4(g: list, r: list) -> Optional[list]:
+    """`_chol_solve` for k = 4, unrolled (the same operations in the same order)."""
+    g0, g1, g2, g3 = g
+    s = g0[0]
+    if s <= _GRAM_RTOL * g0[0]:
+        return None
+    l00 = s ** 0.5
+    l10 = g1[0] / l00
+    s = g1[1] - l10 * l10
+    if s <= _GRAM_RTOL * g1[1]:
+        return None
+    l11 = s ** 0.5
+    l20 = g2[0] / l00
+    l21 = (g2[1] - l20 * l10) / l11
+    s = g2[2] - l20 * l20 - l21 * l21
+    if s <= _GRAM_RTOL * g2[2]:
+        return None
+    l22 = s ** 0.5
+    l30 = g3[0] / l00
+    l31 = (g3[1] - l30 * l10) / l11
+    l32 = (g3[2] - l30 * l20 - l31 * l21) / l22
+    s = g3[3] - l30 * l30 - l31 * l31 - l32 * l32
+    if s <= _GRAM_RTOL * g3[3]:
+        return None
+    l33 = s ** 0.5
+    y0 = r[0] / l00
+    y1 = (r[1] - l10 * y0) / l11
+    y2 = (r[2] - l20 * y0 - l21 * y1) / l22
+    y3 = (r[3] - l30 * y0 - l31 * y1 - l32 * y2) / l33
+    y3 = y3 / l33
+    y2 = (y2 - l32 * y3) / l22
+    y1 = (y1 - l21 * y2 - l31 * y3) / l11
+    y0 = (y0 - l10 * y1 - l20 * y2 - l30 * y3) / l00
+    return [y0, y1, y2, y3]
+
+
+
+_CHOL_UNROLLED = (None, _chol1, _chol2, _chol3, _chol4)
+
+
 def bounded_least_squares(jacobian: np.ndarray, tau: np.ndarray, t_min: np.ndarray,
                           t_max: np.ndarray, tol: float = 1e-10) -> np.ndarray:
     """argmin ||A T - tau||_2 over t_min <= T <= t_max: the same steps as scipy's
@@ -653,7 +769,8 @@ def bounded_least_squares(jacobian: np.ndarray, tau: np.ndarray, t_min: np.ndarr
 
 
 def _bvls(jacobian: np.ndarray, tau: np.ndarray, lo: list, hi: list,
-          tol: float = 1e-10, x0: Optional[list] = None) -> list:
+          tol: float = 1e-10, x0: Optional[list] = None,
+          bounded: Optional[list] = None) -> Optional[list]:
     """argmin ||A T - tau||_2 over t_min <= T <= t_max: the same steps as scipy's
     `lsq_linear(A, tau, (t_min, t_max), method='bvls')` (Stark-Parker BVLS, its initialisation,
     stopping rules and iteration limit), so the same T, also where the minimiser is not unique.
@@ -663,6 +780,14 @@ def _bvls(jacobian: np.ndarray, tau: np.ndarray, lo: list, hi: list,
     columns than rows are free) instead of an SVD per step; an ill-conditioned sub-problem goes
     to numpy's lstsq as in scipy. `x0`: the minimum-norm solution of A T = tau when the caller
     has it (full row rank), BVLS's first step.
+
+    `bounded`, a list of (cable, at its upper bound?): start from that active set instead of
+    x0's clipping (a guess, e.g. the bounds that prove the polygon empty). Then the end point
+    is returned only when it is optimal (the optimality measure below tol, where scipy's own
+    loop may also stop on a stalled cost): a minimiser, scipy's T up to rounding wherever the
+    minimiser is unique (a strictly convex residual: always generically; cable4's structural
+    zeros give segments of minimisers now and then, where this end point may be another point of
+    the segment, with the same residual); else None (run without the guess).
     """
     rows, n = jacobian.shape
     a = jacobian.tolist()
@@ -692,14 +817,18 @@ def _bvls(jacobian: np.ndarray, tau: np.ndarray, lo: list, hi: list,
         return 0.5 * sum(map(mul, r, r)), [sum(map(mul, col, r)) for col in at]
 
     x = lsq(list(range(n)), [0.0] * n, rcond=-1) if x0 is None else list(x0)
-    if all(lo[j] <= x[j] <= hi[j] for j in range(n)):
-        return list(x)
     on_bound = [0] * n
-    for j in range(n):
-        if x[j] <= lo[j]:
-            x[j], on_bound[j] = lo[j], -1
-        elif x[j] >= hi[j]:
-            x[j], on_bound[j] = hi[j], 1
+    if bounded is None:
+        if all(lo[j] <= x[j] <= hi[j] for j in range(n)):
+            return list(x)
+        for j in range(n):
+            if x[j] <= lo[j]:
+                x[j], on_bound[j] = lo[j], -1
+            elif x[j] >= hi[j]:
+                x[j], on_bound[j] = hi[j], 1
+    else:
+        for j, upper in bounded:
+            x[j], on_bound[j] = (hi[j], 1) if upper else (lo[j], -1)
     free = [j for j in range(n) if on_bound[j] == 0]
     if not free:
         cost, grad = cost_grad(x)
@@ -753,4 +882,6 @@ def _bvls(jacobian: np.ndarray, tau: np.ndarray, lo: list, hi: list,
         opt = optimality(grad)
         if stop:
             break
+    if bounded is not None and not opt < tol:
+        return None
     return x
