@@ -10,8 +10,8 @@
   Targets: ratio HiGHS / min_norm and HiGHS / min_sum >= 20x, p99 < 100 us;
 - cold set-up time of the allocator;
 - feasibility margin LP (vertex enumeration) per state, single and batched, against HiGHS;
-- the `safety` method (Eq. 13 second-order-cone program, Clarabel workspace kept and updated,
-  plus the reaction map) per state against the same with Clarabel built cold every call;
+- the `safety` method (Eq. 13 by the certified 2-D solver, plus the reaction map) per state
+  against the same through Clarabel's second-order-cone program (workspace kept and updated);
   target median <= 500 us;
 - one static-workspace count over the default 4292-point MFUV grid (after IK).
 
@@ -164,24 +164,25 @@ def bench_feasibility(robot, count: int = 400) -> None:
 def bench_safety(robot, count: int = 100) -> None:
     from exo_controller.tension import TensionAllocator
     alloc = TensionAllocator(robot, 'safety')
+    socp = TensionAllocator(robot, 'safety', exact_2d=False)     # Clarabel, kept workspace
     q0 = robot.inverse_kinematics(np.array([-0.4731, -0.1698, 0.2536]))
     q1 = robot.inverse_kinematics(np.array([-0.4321, -0.2044, 0.3156]))
     zero = np.zeros(robot.nq)
     states = [(q, robot.gravity_torque(q)) for q in
               (q0 + s * (q1 - q0) for s in np.linspace(0.0, 1.0, count))]
     alloc.allocate(*states[0], zero, zero)
-    kept, cold = [], []
-    for q, tau in states:                 # kept workspace, then cold, alternating per state
+    socp.allocate(*states[0], zero, zero)
+    fast, general = [], []
+    for q, tau in states:                 # the 2-D solver, then Clarabel, alternating per state
         t0 = time.perf_counter()
         alloc.allocate(q, tau, zero, zero)
-        kept.append(time.perf_counter() - t0)
-        alloc.solver._socp.clear()
+        fast.append(time.perf_counter() - t0)
         t0 = time.perf_counter()
-        alloc.allocate(q, tau, zero, zero)
-        cold.append(time.perf_counter() - t0)
-    a = _line('safety (Eq. 13 SOCP, Clarabel updated + reaction map)', kept)
-    b = _line('the same, Clarabel built cold every call (baseline)', cold)
-    print(f'{"ratio cold / kept workspace":<52s} median {b[0] / a[0]:9.2f} x     '
+        socp.allocate(q, tau, zero, zero)
+        general.append(time.perf_counter() - t0)
+    a = _line('safety (Eq. 13, certified 2-D solver + reaction map)', fast)
+    b = _line('the same through Clarabel (exact_2d=False)', general)
+    print(f'{"ratio Clarabel / 2-D solver":<52s} median {b[0] / a[0]:9.2f} x     '
           f'target median <= 500 us: {_verdict(a[0] <= 500.0)}')
 
 

@@ -134,42 +134,26 @@ class ReactionModel:
         self._flatten_paths()
 
     def _flatten_paths(self) -> None:
-        """The force model of `_unit_forces` as index arrays, for the vectorised reaction map."""
-        joints, local, cur, prev, nxt, cable = [], [], [], [], [], []
+        """The force model of `_unit_forces` as plain-float tables for `reaction_map_checked`:
+        the points (joint, local position), the force edges (point, previous, next or None,
+        cable) and, per reaction joint, the edges its subtree carries."""
+        self._pt_joint, self._pt_local, edges = [], [], []
         for i, path in enumerate(self._paths):
-            first = len(joints)
+            first = len(self._pt_joint)
             for j, p in path:
-                joints.append(j)
-                local.append(p)
+                self._pt_joint.append(int(j))
+                self._pt_local.append([float(x) for x in p])
             for k in range(1, len(path)):
                 if path[k][0] == 0:
                     continue
-                cur.append(first + k)
-                prev.append(first + k - 1)
-                nxt.append(first + k + 1 if k + 1 < len(path) else first + k)
-                cable.append(i)
-        self._pt_joint = np.array(joints, dtype=np.intp)
-        self._pt_local = np.array(local, dtype=float).reshape(-1, 3)
-        groups = [(int(j), np.flatnonzero(self._pt_joint == j))
-                  for j in np.unique(self._pt_joint)]
-        # per joint: its points as a slice when they are consecutive, and their local positions
-        self._pt_blocks = [(j, slice(int(idx[0]), int(idx[-1]) + 1)
-                            if idx[-1] - idx[0] + 1 == idx.size else idx, self._pt_local[idx])
-                           for j, idx in groups]
-        self._f_cur = np.array(cur, dtype=np.intp)
-        self._f_prev = np.array(prev, dtype=np.intp)
-        self._f_next = np.array(nxt, dtype=np.intp)
-        self._f_has_next = (self._f_next != self._f_cur).astype(float)[:, None]
-        self._f_ends = np.concatenate([self._f_prev, self._f_next])
-        self._f_starts = np.concatenate([self._f_cur, self._f_cur])
-        # (E, m), transposed: sum of the entries of one cable, restricted to the subtree of each
-        # joint
-        onehot = np.zeros((self.n_cables, len(cur)))
-        onehot[cable, np.arange(len(cur))] = 1.0
-        self._f_sum_t = {}
-        for jid in (self.shoulder_id, self.elbow_id):
-            carried = np.array([jid in self._supports[self._pt_joint[c]] for c in cur], float)
-            self._f_sum_t[jid] = np.ascontiguousarray((onehot * carried).T)
+                edges.append((first + k, first + k - 1,
+                              first + k + 1 if k + 1 < len(path) else None, i))
+        self._edges = edges
+        self._moving = sorted(set(j for j in self._pt_joint if j != 0)
+                              | {self.shoulder_id, self.elbow_id})
+        self._carried = {jid: [e for e, (cur, _, _, _) in enumerate(edges)
+                               if jid in self._supports[self._pt_joint[cur]]]
+                         for jid in (self.shoulder_id, self.elbow_id)}
 
     # -- construction helpers --------------------------------------------------------------
     def _joint_id(self, name, default: int, field: str) -> int:
@@ -253,34 +237,66 @@ class ReactionModel:
 
     def reaction_map_checked(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> ReactionMap:
         """`reaction_map` for (n,) float arrays already checked finite (`TensionAllocator`
-        checks them once per call)."""
-        pin.forwardKinematics(self.model, self.data, q)
-        pin.rnea(self.model, self.data, q, qd, qdd)
-        points = np.empty_like(self._pt_local)
-        for j, rows, local in self._pt_blocks:
-            placement = self.data.oMi[j]
-            points[rows] = local @ placement.rotation.T + placement.translation
-        p = points[self._f_cur]
-        # unit vectors toward the previous point, then toward the next one, in one pass
-        toward = points[self._f_ends] - points[self._f_starts]
-        norm = np.sqrt(np.einsum('ij,ij->i', toward, toward))
-        short = norm < 1e-12
-        edges = p.shape[0]
-        if short[:edges].any():
-            raise ControllerInputError('two consecutive cable points coincide; direction undefined')
-        unit = toward / np.where(short, np.inf, norm)[:, None]
-        force = unit[:edges] + self._f_has_next * unit[edges:]
-        offset = np.empty((4, 3))
-        gain = np.empty((4, 3, self.n_cables))
-        for row, jid in ((0, self.shoulder_id), (2, self.elbow_id)):
-            placement, f = self.data.oMi[jid], self.data.f[jid]
-            rotation = placement.rotation
-            offset[row] = -(rotation @ f.linear)
-            offset[row + 1] = -(rotation @ f.angular)
-            select_t = self._f_sum_t[jid]
-            gain[row] = force.T @ select_t
-            gain[row + 1] = _cross_rows(p - placement.translation, force).T @ select_t
-        return ReactionMap(offset=offset, gain=gain, critical=self.critical.copy())
+        checks them once per call). In plain floats: the map has about 100 entries, made of
+        14 points and 8 forces, where each numpy call on such tiny arrays costs more than its
+        arithmetic."""
+        model, data = self.model, self.data
+        pin.forwardKinematics(model, data, q)
+        pin.rnea(model, data, q, qd, qdd)
+        frames = {j: data.oMi[j].homogeneous.tolist() for j in self._moving}
+        points = []
+        for j, (x, y, z) in zip(self._pt_joint, self._pt_local):
+            if j == 0:                         # the base (universe) frame is the world frame
+                points.append((x, y, z))
+                continue
+            r0, r1, r2, _ = frames[j]
+            points.append((r0[0] * x + r0[1] * y + r0[2] * z + r0[3],
+                           r1[0] * x + r1[1] * y + r1[2] * z + r1[3],
+                           r2[0] * x + r2[1] * y + r2[2] * z + r2[3]))
+        forces = []
+        for cur, prev, nxt, _ in self._edges:
+            px, py, pz = points[cur]
+            ax, ay, az = points[prev]
+            dx, dy, dz = ax - px, ay - py, az - pz
+            norm = (dx * dx + dy * dy + dz * dz) ** 0.5
+            if norm < 1e-12:
+                raise ControllerInputError('two consecutive cable points coincide; '
+                                           'direction undefined')
+            fx, fy, fz = dx / norm, dy / norm, dz / norm
+            if nxt is not None:
+                bx, by, bz = points[nxt]
+                dx, dy, dz = bx - px, by - py, bz - pz
+                norm = (dx * dx + dy * dy + dz * dz) ** 0.5
+                if norm >= 1e-12:
+                    fx, fy, fz = fx + dx / norm, fy + dy / norm, fz + dz / norm
+            forces.append((fx, fy, fz))
+        offset, gain = [], []
+        m = self.n_cables
+        for jid in (self.shoulder_id, self.elbow_id):
+            r0, r1, r2, _ = frames[jid]
+            ox, oy, oz = r0[3], r1[3], r2[3]
+            w = data.f[jid].vector.tolist()     # linear, then angular, in the joint frame
+            for lin in (w[:3], w[3:]):
+                offset.append([-(r0[0] * lin[0] + r0[1] * lin[1] + r0[2] * lin[2]),
+                               -(r1[0] * lin[0] + r1[1] * lin[1] + r1[2] * lin[2]),
+                               -(r2[0] * lin[0] + r2[1] * lin[1] + r2[2] * lin[2])])
+            fx_row, fy_row, fz_row = [0.0] * m, [0.0] * m, [0.0] * m
+            mx_row, my_row, mz_row = [0.0] * m, [0.0] * m, [0.0] * m
+            for e in self._carried[jid]:
+                cur, _, _, cable = self._edges[e]
+                fx, fy, fz = forces[e]
+                px, py, pz = points[cur]
+                px, py, pz = px - ox, py - oy, pz - oz
+                fx_row[cable] += fx
+                fy_row[cable] += fy
+                fz_row[cable] += fz
+                mx_row[cable] += py * fz - pz * fy
+                my_row[cable] += pz * fx - px * fz
+                mz_row[cable] += px * fy - py * fx
+            gain.append([fx_row, fy_row, fz_row])
+            gain.append([mx_row, my_row, mz_row])
+        return ReactionMap(offset=np.array(offset), gain=np.array(gain),
+                           critical=self.critical.copy())
 
     def reactions(self, q, qd, qdd, tensions) -> JointReactions:
         """Shoulder and elbow reactions, axis moments and safety indices for tensions T [N]."""
@@ -312,17 +328,6 @@ class ReactionModel:
                               elbow_force_n=vec[2], elbow_moment_nm=vec[3],
                               axis_moments_nm=axis_moments,
                               safety_indices=np.linalg.norm(vec, axis=1) / self.critical)
-
-
-def _cross_rows(u: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Row-wise u x v for (E, 3) arrays (np.cross costs more than the product for small E)."""
-    out = np.empty(u.shape)
-    u0, u1, u2 = u.T
-    v0, v1, v2 = v.T
-    out[:, 0] = u1 * v2 - u2 * v1
-    out[:, 1] = u2 * v0 - u0 * v2
-    out[:, 2] = u0 * v1 - u1 * v0
-    return out
 
 
 def _unit(v: np.ndarray) -> np.ndarray:

@@ -23,15 +23,18 @@ T = T_bar + N(A) m (Eqs. 3-4):
 - `safety`: Eq. 13, min max(R_fs, R_taus, R_fe, R_taue) with R = |reaction| / critical value
   (shoulder force 100 N, shoulder moment 4 N m, elbow force 20 N, elbow moment 1 N m; paper 002
   Sec. V). The reactions are affine in T (see `reaction.ReactionMap`), so Eq. 13 is the convex
-  second-order-cone program min t s.t. ||w_k(T)|| <= c_k t over the nullspace parameter m,
-  solved exactly by Clarabel (an interior-point conic solver). The solver is built once per
-  nullspace dimension with a dense sparsity pattern and every call only `update`s A and b
-  (written into buffers kept with it); the index reached is in `status`. Clarabel's `update`
-  keeps the equilibration of the first problem, so the tensions depend (within the optimal set,
-  where it is not a point) on the first state the allocator saw.
+  second-order-cone program min t s.t. ||w_k(T)|| <= c_k t over the nullspace parameter m.
+  With a 2-D nullspace (cable4) it is solved in plain floats by `minimax_2d.min_max_norm_2d`
+  (candidate lines and points, then a first-order optimality certificate); its answer depends
+  only on the state. What that does not certify, and every other nullspace dimension, goes to
+  Clarabel (an interior-point conic solver), built once per nullspace dimension with a dense
+  sparsity pattern; every call only `update`s A and b (written into buffers kept with it).
+  Clarabel's `update` keeps the equilibration of the first problem, so its tensions depend
+  (within the optimal set, where it is not a point) on the first state the allocator saw; its
+  status ends in '(clarabel)'. The index reached is in `status`.
 
-`exact_2d=False` forces the general solvers (OSQP, HiGHS) for every nullspace dimension, the
-cross-check of the polygon solver.
+`exact_2d=False` forces the general solvers (OSQP, HiGHS, Clarabel) for every nullspace
+dimension, the cross-check of the polygon and min-max solvers.
 
 When no admissible T exists (or the torque is outside the range of a singular A), the result is
 the nearest admissible T, min ||A T - tau||_2 over the box (bounded-variable least squares), with
@@ -57,6 +60,7 @@ import scipy.sparse as sp
 from scipy.optimize import linprog
 
 from .errors import ControllerInputError
+from .minimax_2d import min_max_norm_2d
 from .feasibility import check_bounds, nullspace_split, nullspace_split_2d
 from .polygon_qp import (feasible_tol, min_norm_2d, min_norm_2d_lists, min_sum_2d,
                          min_sum_2d_lists)
@@ -381,6 +385,12 @@ class TensionSolver:
         if gain.shape != (k, offset.shape[1], self.n_cables) or critical.shape != (k,):
             raise ControllerInputError(f'reaction map {offset.shape=} {gain.shape=} '
                                        f'{critical.shape=} does not fit {self.n_cables} cables')
+        if self.exact_2d and self.n_cables == self.n_joints + 2 and offset.shape[1] == 3:
+            split = nullspace_split_2d(jac, tau)
+            if split is not None:
+                found = self._safety_2d(offset, gain, critical, split)
+                if found is not None:
+                    return found
         t_bar, null_basis, residual = nullspace_split(jac, tau)
         if residual > self.residual_tol_nm:
             return self._nearest(jac, tau)
@@ -407,7 +417,27 @@ class TensionSolver:
         m_opt = x[:d]
         w = base + slope @ m_opt
         index = float(np.sqrt(np.add.reduce(w * w, axis=1)).max())    # np.linalg.norm's sum
-        return t_bar + null_basis @ m_opt, True, f'safety max index={index:.6g}'
+        return t_bar + null_basis @ m_opt, True, f'safety max index={index:.6g} (clarabel)'
+
+    def _safety_2d(self, offset, gain, critical, split):
+        """Eq. 13 on a 2-D nullspace by `minimax_2d.min_max_norm_2d` (certified, independent
+        of earlier calls); None when it does not certify an optimum (then Clarabel)."""
+        t_bar, n0, n1 = split
+        # per reaction k and component i: (b_ki, S_ki0, S_ki1), scaled by 1 / c_k
+        rows = gain @ np.array([t_bar, n0, n1]).T
+        rows[:, :, 0] += offset
+        rows *= (1.0 / critical)[:, None, None]
+        vectors = rows.tolist()
+        found = min_max_norm_2d(vectors, t_bar, n0, n1, self._lo, self._hi, self._bound_tol)
+        if found is None:
+            return None
+        m0, m1 = found
+        tensions = [tb + a * m0 + b * m1 for tb, a, b in zip(t_bar, n0, n1)]
+        index = max([sum([(b + s0 * m0 + s1 * m1) ** 2 for b, s0, s1 in vec])
+                     for vec in vectors]) ** 0.5
+        if not isfinite(index + sum(tensions)):
+            return None
+        return np.array(tensions), True, f'safety max index={index:.6g}'
 
     def _socp_buffers(self, d: int, k: int, dim: int):
         """Eq. 13's constraint data for nullspace dimension d and k cones of dimension dim + 1,

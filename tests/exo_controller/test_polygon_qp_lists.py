@@ -187,7 +187,7 @@ def test_safety_buffers_hold_the_socp_data_of_every_state(robot):
     former per-call construction built (the workspace then gets the same update)."""
     from exo_controller.reaction import ReactionModel
     lo, hi = robot.tension_min, robot.tension_max
-    solver = TensionSolver(4, 6, lo, hi, 'safety')
+    solver = TensionSolver(4, 6, lo, hi, 'safety', exact_2d=False)   # always the SOCP
     model = ReactionModel(robot)
     rng = np.random.default_rng(9)
     for _ in range(300):

@@ -176,3 +176,31 @@ def test_bad_input_raises(robot):
         model.reaction_map(np.full(4, np.nan), np.zeros(4), np.zeros(4))
     with pytest.raises(ControllerInputError, match='unknown'):
         ReactionModel(robot, critical={'knee_force': 1.0})
+
+
+def test_reaction_map_matches_the_per_point_reactions(robot):
+    """The plain-float affine map (offset + gain T) gives the same four vectors as
+    `reactions`, the per-point loop of the force model, at 500 random states and tensions."""
+    model = ReactionModel(robot)
+    rng = np.random.default_rng(12)
+    for _ in range(500):
+        q = rng.uniform(robot.lower, robot.upper)
+        qd, qdd = rng.normal(size=4), rng.normal(scale=3.0, size=4)
+        t = rng.uniform(robot.tension_min, robot.tension_max)
+        rmap = model.reaction_map(q, qd, qdd)
+        ref = model.reactions(q, qd, qdd, t)
+        expected = np.array([ref.shoulder_force_n, ref.shoulder_moment_nm, ref.elbow_force_n,
+                             ref.elbow_moment_nm])
+        np.testing.assert_allclose(rmap.vectors(t), expected, rtol=1e-12, atol=1e-10)
+        np.testing.assert_allclose(rmap.safety_indices(t), ref.safety_indices, rtol=1e-10)
+        assert rmap.offset.shape == (4, 3) and rmap.gain.shape == (4, 3, len(robot.cable_names))
+
+
+def test_coincident_cable_points_raise(robot):
+    """A cable whose route point coincides with the previous one has no direction."""
+    model = ReactionModel(robot)
+    cur, prev, _, _ = model._edges[0]
+    model._pt_local[cur] = list(model._pt_local[prev])
+    model._pt_joint[cur] = model._pt_joint[prev]
+    with pytest.raises(ControllerInputError, match='coincide'):
+        model.reaction_map(np.zeros(4), np.zeros(4), np.zeros(4))
