@@ -51,10 +51,11 @@ _PRUNED = (_INF, 0.0, 0.0)
 class _Quad:
     """q(m) = ||b + s0 m0 + s1 m1||^2 and what the candidates need of it."""
 
-    __slots__ = ('b', 's0', 's1', 'h', 'g', 'rank', 'point', 'v', 'za', 'zb', 'zc')
+    __slots__ = ('b', 's0', 's1', 'flat', 'h', 'g', 'rank', 'point', 'v', 'za', 'zb', 'zc')
 
     def __init__(self, b, s0, s1) -> None:
         self.b, self.s0, self.s1 = b, s0, s1
+        self.flat = (b[0], b[1], b[2], s0[0], s0[1], s0[2], s1[0], s1[1], s1[2])
         h00 = s0[0] * s0[0] + s0[1] * s0[1] + s0[2] * s0[2]
         h01 = s0[0] * s1[0] + s0[1] * s1[1] + s0[2] * s1[2]
         h11 = s1[0] * s1[0] + s1[1] * s1[1] + s1[2] * s1[2]
@@ -63,7 +64,9 @@ class _Quad:
         self.h, self.g = (h00, h01, h11), (g0, g1)
         trace = h00 + h11
         det = h00 * h11 - h01 * h01
-        if det > _RANK1_REL * trace * trace:
+        if not trace > 0.0:
+            self.rank = 0
+        elif det > _RANK1_REL * trace * trace:
             self.rank = 2
             self.point = (-(h11 * g0 - h01 * g1) / det, -(h00 * g1 - h01 * g0) / det)
         else:
@@ -140,8 +143,7 @@ class _Problem:
         self.rows = list(zip(t_bar, n0, n1, lo, hi))
         self.slack_rows = [(tb, x0, x1, low - tol, high + tol)
                            for tb, x0, x1, low, high in self.rows]
-        self.flat = [(q.b[0], q.b[1], q.b[2], q.s0[0], q.s0[1], q.s0[2], q.s1[0], q.s1[1],
-                      q.s1[2]) for q in quads]
+        self.flat = [q.flat for q in quads]
 
     def inside(self, m0: float, m1: float) -> bool:
         tol = self.tol
@@ -298,25 +300,24 @@ class _Problem:
 
 
 def min_max_norm_2d(vectors: list, t_bar: list, n0: list, n1: list, lo: list, hi: list,
-                    tol: float) -> Optional[tuple]:
+                    tol: float, box_diameter: Optional[float] = None) -> Optional[tuple]:
     """(m0, m1) minimising max_k ||b_k + S_k m|| over lo <= T_bar + m0 n0 + m1 n1 <= hi (within
     `tol` [N]), certified (see the module docstring); None when not certified.
 
-    vectors: per k, the rows (b_ki, S_ki0, S_ki1) of its 3 components; the rest plain-float
-    lists of the m cables.
+    vectors: per k, (b_k, S_k's first column, its second), 3 floats each; the rest plain-float
+    lists of the m cables; box_diameter ||hi - lo|| (computed when not given), the length
+    scale of the certificate.
     """
-    quads = []
-    for rows in vectors:
-        b, s0, s1 = [list(c) for c in zip(*rows)]
-        quads.append((s0[0] * s0[0] + s0[1] * s0[1] + s0[2] * s0[2]
-                      + s1[0] * s1[0] + s1[1] * s1[1] + s1[2] * s1[2], b, s0, s1))
-    largest = max([size for size, _, _, _ in quads], default=0.0)
+    quads = [_Quad(b, s0, s1) for b, s0, s1 in vectors]
+    sizes = [q.h[0] + q.h[2] for q in quads]
+    largest = max(sizes, default=0.0)
     if not largest > 0.0:
         return None
     cut = _CONSTANT_REL * _CONSTANT_REL * largest
-    quads = [_Quad(b, s0, s1) for size, b, s0, s1 in quads if size > cut]
+    quads = [q for q, size in zip(quads, sizes) if size > cut]
     problem = _Problem(quads, t_bar, n0, n1, lo, hi, tol)
-    scale_m = sum([(h - l) ** 2 for l, h in zip(lo, hi)]) ** 0.5
+    scale_m = (sum([(h - l) ** 2 for l, h in zip(lo, hi)]) ** 0.5 if box_diameter is None
+               else box_diameter)
     rank2 = [q for q in quads if q.rank == 2]
     rank1 = [q for q in quads if q.rank == 1]
     points = [q.point for q in rank2]
@@ -353,10 +354,15 @@ def min_max_norm_2d(vectors: list, t_bar: list, n0: list, n1: list, lo: list, hi
             if problem.certified(u0, u1, best[0], scale_m):
                 return u0, u1
         else:
-            best, touched = _best(problem, (), _bound_lines(problem, u0, u1), _INF, True)
-            if not touched:
-                return None     # the polygon is empty
+            violated = _bound_lines(problem, u0, u1)
+            best, touched = _best(problem, (), violated[:1], _INF, True)
             if best[0] < _INF and problem.certified(best[1], best[2], best[0], scale_m):
+                return best[1], best[2]          # often on the most violated one
+            best, touched_more = _best(problem, (), violated[1:], _INF, True, best)
+            if not (touched or touched_more):
+                return None     # the polygon is empty
+            if len(violated) > 1 and best[0] < _INF and problem.certified(
+                    best[1], best[2], best[0], scale_m):
                 return best[1], best[2]
     # not certified: every candidate in the polygon
     best = _best(problem, [p for p in points if problem.inside(*p)],

@@ -128,6 +128,7 @@ class TensionSolver:
         self.residual_tol_nm = float(residual_tol_nm)
         self.exact_2d = bool(exact_2d)
         self._bound_tol = feasible_tol(self.t_max)
+        self._box_diameter = float(np.linalg.norm(self.t_max - self.t_min))
         self._lo, self._hi = self.t_min.tolist(), self.t_max.tolist()
         self._polygon = self.exact_2d and n_cables == n_joints + 2 and self.method in (
             AllocationMethod.MIN_NORM, AllocationMethod.MIN_SUM)
@@ -423,17 +424,18 @@ class TensionSolver:
         """Eq. 13 on a 2-D nullspace by `minimax_2d.min_max_norm_2d` (certified, independent
         of earlier calls); None when it does not certify an optimum (then Clarabel)."""
         t_bar, n0, n1 = split
-        # per reaction k and component i: (b_ki, S_ki0, S_ki1), scaled by 1 / c_k
-        rows = gain @ np.array([t_bar, n0, n1]).T
-        rows[:, :, 0] += offset
+        # per reaction k: b_k, then the columns of S_k, scaled by 1 / c_k
+        rows = np.array([t_bar, n0, n1]) @ gain.transpose(0, 2, 1)
+        rows[:, 0] += offset
         rows *= (1.0 / critical)[:, None, None]
         vectors = rows.tolist()
-        found = min_max_norm_2d(vectors, t_bar, n0, n1, self._lo, self._hi, self._bound_tol)
+        found = min_max_norm_2d(vectors, t_bar, n0, n1, self._lo, self._hi, self._bound_tol,
+                                self._box_diameter)
         if found is None:
             return None
         m0, m1 = found
         tensions = [tb + a * m0 + b * m1 for tb, a, b in zip(t_bar, n0, n1)]
-        index = max([sum([(b + s0 * m0 + s1 * m1) ** 2 for b, s0, s1 in vec])
+        index = max([sum([(x + y * m0 + z * m1) ** 2 for x, y, z in zip(*vec)])
                      for vec in vectors]) ** 0.5
         if not isfinite(index + sum(tensions)):
             return None

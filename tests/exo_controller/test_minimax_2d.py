@@ -100,7 +100,7 @@ def test_tensions_do_not_depend_on_the_history(robot, model):
 
 def socp(vectors, t_bar, null_basis, lo, hi):
     """min t s.t. ||b_k + S_k m|| <= t, lo <= T_bar + N m <= hi, built cold: (m, t) or None."""
-    v = np.asarray(vectors)                  # (k, 3, 3): rows (b, S0, S1)
+    v = np.asarray(vectors).transpose(0, 2, 1)     # (k, 3, 3): rows (b, S0, S1)
     k = v.shape[0]
     m = null_basis.shape[0]
     rows_a = [np.hstack([null_basis, np.zeros((m, 1))]), np.hstack([-null_basis, np.zeros((m, 1))])]
@@ -141,7 +141,7 @@ def synthetic(rng, kind):
     bases = [rng.normal(scale=1.0, size=3) for _ in range(4)]
     if kind == 'tie':
         bases[1] = bases[0].copy()
-    vectors = [np.column_stack([b, s]).tolist() for b, s in zip(bases, slopes)]
+    vectors = [[b.tolist(), s[:, 0].tolist(), s[:, 1].tolist()] for b, s in zip(bases, slopes)]
     return vectors, t_bar, null_basis, lo, hi
 
 
@@ -174,7 +174,7 @@ def test_synthetic_instances_match_a_cold_socp(kind):
         assert np.all(np.isfinite(m_opt))
         t = t_bar + null_basis @ m_opt
         assert np.all(t >= lo - 2 * tol) and np.all(t <= hi + 2 * tol)
-        v = np.asarray(vectors)
+        v = np.asarray(vectors).transpose(0, 2, 1)
         value = np.linalg.norm(v[:, :, 0] + v[:, :, 1:] @ m_opt, axis=1).max()
         assert value == pytest.approx(ref[1], rel=INDEX_REL, abs=1e-12)
         assert value <= ref[1] * (1.0 + NEVER_ABOVE) + 1e-12
@@ -192,7 +192,7 @@ def test_degenerate_inputs_give_none_or_a_finite_optimum():
     vectors, t_bar, null_basis, lo, hi = synthetic(rng, 'generic')
     n0, n1 = null_basis[:, 0].tolist(), null_basis[:, 1].tolist()
     tol = feasible_tol(hi)
-    flat = [[[b, 0.0, 0.0] for b, _, _ in rows] for rows in vectors]
+    flat = [[b, [0.0] * 3, [0.0] * 3] for b, _, _ in vectors]
     assert min_max_norm_2d(flat, t_bar.tolist(), n0, n1, lo.tolist(), hi.tolist(), tol) is None
     far = (t_bar + 1e4).tolist()
     assert min_max_norm_2d(vectors, far, n0, n1, lo.tolist(), hi.tolist(), tol) is None
@@ -209,7 +209,7 @@ def test_degenerate_inputs_give_none_or_a_finite_optimum():
                                 feasible_tol(hi))
         if ref is None or found is None:
             continue
-        v = np.asarray(vectors)
+        v = np.asarray(vectors).transpose(0, 2, 1)
         value = np.linalg.norm(v[:, :, 0] + v[:, :, 1:] @ np.array(found), axis=1).max()
         assert value == pytest.approx(ref[1], rel=1e-6)
         checked += 1
