@@ -21,13 +21,20 @@ An optimum lies on a line where one of the following holds, or at a point:
   (lambda q_i + (1 - lambda) q_j minimised with q_i = q_j: a monotone 1-D root in lambda).
 On a line, restricted to its segment in the polygon, max_k q_k is the max of 1-D convex
 quadratics; its minimum is at a segment end, at one quadratic's vertex or where two cross,
-all enumerated. The best candidate is then checked by the first-order condition, exact for a
-convex problem: no feasible direction d (a_e . d <= 0 for the bounds within `tol` of active)
+all enumerated. A candidate is accepted by the first-order condition, sufficient for a convex
+problem: no feasible direction d (a_e . d <= 0 for the bounds within `tol` of active)
 decreases every active q_k (within `_ACTIVE_REL` of the max) faster than `_CERT_REL` times
-F^2 over the diameter of the box; with the line candidates inside the polygon first and the
-bound lines only when those fail the check. Anything not certified (for instance three
-active quadratics in the interior with two directions) returns None, and the caller's
-general conic solver (Clarabel) decides; it stays the cross-check in the tests.
+F^2 over the diameter of the box (convexity then bounds the gap to the optimum of F^2 by
+about 1e-9 relative).
+
+Order, cheapest first: the unconstrained candidate u (with one rank-2 q_i and rank-1 ones of
+one direction, as on cable4, u is on the parallel-gradient line: moving along v's normal
+changes q_i only); if u is inside, it is checked; else the bound lines u violates, the most
+violated first (one of them is active at the optimum when F(u) is below it, and one meets
+the polygon unless it is empty); then every candidate in the polygon. Anything not
+certified (for instance three quadratics active in the interior with two directions, which
+cable4 cannot have) returns None, and the caller's general conic solver (Clarabel) decides;
+it stays the cross-check in the tests.
 
 The answer depends only on the state, not on earlier calls. Written by hand because the
 general solvers spend about 100-200 us per call on interior-point iterations and Python-side
