@@ -60,7 +60,6 @@ import scipy.sparse as sp
 from scipy.optimize import linprog
 
 from .errors import ControllerInputError
-from .minimax_2d import min_max_norm_2d
 from .feasibility import check_bounds, nullspace_split, nullspace_split_2d
 from .polygon_qp import (feasible_tol, min_norm_2d, min_norm_2d_lists, min_sum_2d,
                          min_sum_2d_lists)
@@ -128,7 +127,6 @@ class TensionSolver:
         self.residual_tol_nm = float(residual_tol_nm)
         self.exact_2d = bool(exact_2d)
         self._bound_tol = feasible_tol(self.t_max)
-        self._box_diameter = float(np.linalg.norm(self.t_max - self.t_min))
         self._lo, self._hi = self.t_min.tolist(), self.t_max.tolist()
         self._polygon = self.exact_2d and n_cables == n_joints + 2 and self.method in (
             AllocationMethod.MIN_NORM, AllocationMethod.MIN_SUM)
@@ -423,14 +421,18 @@ class TensionSolver:
     def _safety_2d(self, offset, gain, critical, split):
         """Eq. 13 on a 2-D nullspace by `minimax_2d.min_max_norm_2d` (certified, independent
         of earlier calls); None when it does not certify an optimum (then Clarabel)."""
+        from .minimax_2d import min_max_norm_2d
         t_bar, n0, n1 = split
+        diameter = getattr(self, '_box_diameter', None)
+        if diameter is None:
+            diameter = self._box_diameter = float(np.linalg.norm(self.t_max - self.t_min))
         # per reaction k: b_k, then the columns of S_k, scaled by 1 / c_k
         rows = np.array([t_bar, n0, n1]) @ gain.transpose(0, 2, 1)
         rows[:, 0] += offset
         rows *= (1.0 / critical)[:, None, None]
         vectors = rows.tolist()
         found = min_max_norm_2d(vectors, t_bar, n0, n1, self._lo, self._hi, self._bound_tol,
-                                self._box_diameter)
+                                diameter)
         if found is None:
             return None
         m0, m1 = found
