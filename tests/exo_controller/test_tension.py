@@ -224,8 +224,8 @@ def cold_socp(jac, tau, reaction, lo, hi):
 
 
 def test_safety_reaches_the_optimum_of_a_cold_socp_along_a_motion(robot):
-    """The kept Clarabel workspace (updated every call) gives the optimum of Eq. 13 built from
-    scratch: max safety index within 1e-6 (relative). The minimising tensions need not be unique
+    """The allocator (the certified 2-D solver, the kept Clarabel workspace as its fallback)
+    gives the optimum of Eq. 13 built from scratch: max safety index within 1e-6 (relative). The minimising tensions need not be unique
     (the max is often set by one index that is flat along part of the nullspace), so only the
     index is compared; the tensions must make the torque within the bounds."""
     from exo_controller.reaction import ReactionModel
