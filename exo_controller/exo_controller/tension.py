@@ -240,11 +240,26 @@ class TensionSolver:
         return self._result(jac, tau, tensions, feasible, status, start)
 
     def max_scale(self, jacobian, tau_base, tau_extra) -> Optional[float]:
-        """Largest s in [0, 1] with tau_base + s tau_extra admissible; None when even tau_base
-        is not. One LP over x = (T, s), by Clarabel: A T - s tau_extra = tau_base, bounds; its
-        workspace is built on the first call and only `update`d after."""
-        jac, base = self._check(jacobian, tau_base)
-        extra = self._check(jac, tau_extra)[1]
+        """Largest s in [0, 1] with tau_base + s tau_extra admissible (the top of the interval
+        of such s, which need not hold 0); None when no s in [0, 1] is. A 2-D nullspace
+        (exact_2d and A of full rank): exactly, by `scale_lp.ScaleLP2D` (one SVD and the
+        C(m, 3) cable triples; tau_base within the polygon's bound tolerance). Otherwise one
+        LP over x = (T, s) by Clarabel: A T - s tau_extra = tau_base, bounds; its workspace is
+        built on the first call and only `update`d after. Either keeps its multipliers (the
+        separating direction w in torque space) for `surely_infeasible`."""
+        jac, pair = self._check_scale(jacobian, tau_base, tau_extra)
+        exact = self.__dict__.get('_scale_exact')
+        if exact is None:
+            from .scale_lp import ScaleLP2D
+            exact = self._scale_exact = (
+                ScaleLP2D(self.t_min, self.t_max, self._bound_tol)
+                if self.exact_2d and self.n_cables == self.n_joints + 2 else False)
+        if exact:
+            solution = exact.solve(jac, pair)
+            if solution is not None:              # else A is rank deficient: the general LP
+                self._scale_dual = solution.multipliers_nm
+                return solution.scale
+        base, extra = pair
         n, m = self.n_joints, self.n_cables
         self._scale_a[:n, :m] = jac
         self._scale_a[:n, m] = -extra
@@ -277,19 +292,49 @@ class TensionSolver:
         self._scale_dual = np.array(solution.z[:n])
         return float(np.clip(solution.x[m], 0.0, 1.0))
 
+    def _check_scale(self, jacobian, tau_base, tau_extra):
+        """(A, [tau_base, tau_extra] as a (2, n) array) for `max_scale`; the finiteness test on
+        their sums (inf or nan anywhere makes them non-finite), `_check`'s when that fails."""
+        jac = np.asarray(jacobian, dtype=float)
+        try:
+            pair = np.array((tau_base, tau_extra), dtype=float)
+        except ValueError:                        # ragged: `_check` names the field
+            pair = None
+        if (pair is None or jac.shape != (self.n_joints, self.n_cables)
+                or pair.shape != (2, self.n_joints)
+                or not isfinite(float(jac.sum()) + float(pair.sum()))):
+            jac, base = self._check(jacobian, tau_base)
+            pair = np.array((base, self._check(jac, tau_extra)[1]))
+        return jac, pair
+
     def surely_infeasible(self, jacobian, tau) -> bool:
         """True only when no admissible T has max |A T - tau| <= residual_tol_nm, certified by
         weak duality with the last `max_scale` multipliers w as the separating direction:
-        min over the box of ||A T - tau||_2 >= (min_T w.A T - w.tau) / ||w||_2."""
+        min over the box of ||A T - tau||_2 >= (min_T w.A T - w.tau) / ||w||_2 (valid for any
+        w; the LP's w makes it tight along the scaled ray)."""
+        jac = np.asarray(jacobian, dtype=float)
+        tau_arr = np.asarray(tau, dtype=float)
+        if (jac.shape != (self.n_joints, self.n_cables) or tau_arr.shape != (self.n_joints,)
+                or not isfinite(float(jac.sum()) + float(tau_arr.sum()))):
+            jac, tau_arr = self._check(jac, tau_arr)
         w = self._scale_dual
-        if w is None or not np.all(np.isfinite(w)) or not np.any(w):
+        if w is None:
             return False
-        jac, tau = self._check(jacobian, tau)
-        c = jac.T @ w
-        gap = float(np.minimum(c * self.t_min, c * self.t_max).sum() - w @ tau)
-        low = np.maximum(c * self.t_min, c * self.t_max).sum() - w @ tau   # same for -w
-        distance = max(gap, -float(low)) / float(np.linalg.norm(w))
-        return distance > 2.0 * np.sqrt(self.n_joints) * self.residual_tol_nm
+        w_list = w.tolist()
+        norm = sum(x * x for x in w_list) ** 0.5
+        if not (norm > 0.0 and isfinite(norm)):
+            return False
+        low = high = 0.0                          # min and max over the box of w . A T
+        for c, lo, hi in zip((w @ jac).tolist(), self._lo, self._hi):
+            if c >= 0.0:
+                low += c * lo
+                high += c * hi
+            else:
+                low += c * hi
+                high += c * lo
+        w_tau = sum(map(mul, w_list, tau_arr.tolist()))
+        distance = max(low - w_tau, w_tau - high) / norm
+        return distance > 2.0 * self.n_joints ** 0.5 * self.residual_tol_nm
 
     # -- methods ---------------------------------------------------------------------------
     def _split_2d(self, jac, tau):
@@ -577,21 +622,25 @@ class TensionAllocator:
         if result is not None and result.feasible:
             return result
         gravity = self.robot.gravity_torque(q)
-        s = self.solver.max_scale(jac, gravity, tau - gravity)
+        extra = tau - gravity
+        s = self.solver.max_scale(jac, gravity, extra)
         if result is None and (s is None or not self.solver.surely_infeasible(jac, tau)):
             result = self.solver.nearest(jac, tau)
             if result.feasible:
                 return result
         if s is None:
             return result
-        scaled = self._solve(jac, q, gravity + _SCALE_MARGIN * s * (tau - gravity), qd, None)
+        scale = _SCALE_MARGIN * s
+        scaled = self._solve(jac, q, gravity + scale * extra, qd, None)
         if not scaled.feasible:
             return result if result is not None else self.solver.nearest(jac, tau)
-        return replace(scaled, feasible=False,
-                       residual_nm=float(np.max(np.abs(jac @ scaled.tensions_n - tau))),
-                       solve_time_s=time.perf_counter() - start, scale=_SCALE_MARGIN * s,
-                       status=f'scaled to {_SCALE_MARGIN * s:.3f} of the demand above gravity; '
-                              f'{scaled.status}')
+        return AllocationResult(
+            tensions_n=scaled.tensions_n, feasible=False,
+            residual_nm=float(abs(jac @ scaled.tensions_n - tau).max()),
+            margin_n=scaled.margin_n, method=scaled.method,
+            solve_time_s=time.perf_counter() - start,
+            status=f'scaled to {scale:.3f} of the demand above gravity; {scaled.status}',
+            scale=scale)
 
     def _solve(self, jac, q, tau, qd, qdd, defer_nearest: bool = False):
         reaction = None
