@@ -13,9 +13,10 @@
    tension allocator on a cable4 bag, and on a 5 s cable4 bag of the same motion whose
    demands mostly saturate the cables) and, as the baseline, through a null controller
    (zero effort: the bag reading, decoding and writing alone). Prints bag seconds per wall
-   second (x real time) and the share of the time the controller takes.
+   second (x real time), the share of the time the controller takes and, with an allocator,
+   the share and mean call time of `TensionAllocator.allocate` within it.
 
-Usage: python benchmarks/bench_bags.py [--seconds 60] [--storage mcap|sqlite3|both]
+Usage: python benchmarks/bench_bags.py [--seconds 60] [--storage mcap|sqlite3|both] [--replay-only]
 """
 from __future__ import annotations
 
@@ -281,15 +282,41 @@ def bench_replay(tmp: Path, seconds: float = 20.0) -> None:
         if allocator:
             config['allocator'] = allocator
         ctrl, rate = controller_from_config(config)
+        allocate_s = _time_allocator(ctrl)
         res = replay_bag(in_bag, tmp / f'replay_{in_bag.name}_{law}', ctrl, rate_hz=rate)
-        share = max(0.0, 1.0 - base.wall_s / res.wall_s)
+        # the baseline scaled to this bag's length (same message and tick rates)
+        base_s = base.wall_s * res.bag_duration_s / base.bag_duration_s
+        share = max(0.0, 1.0 - base_s / res.wall_s)
         what = (f'{robot} {law}' + (f' + {allocator["method"]} allocator' if allocator else '')
                 + note)
         verdict = 'PASS' if res.realtime_factor >= REPLAY_TARGET_X else 'FAIL'
+        split = ''
+        if allocate_s:
+            split = (f' (allocator {100 * allocate_s[0] / res.wall_s:.0f} %, '
+                     f'{1e6 * allocate_s[0] / max(allocate_s[1], 1):.0f} us a call)')
         print(f'replay [{what} @ {rate:.0f} Hz]: {res.bag_duration_s:.1f} s of bag in '
               f'{res.wall_s:.3f} s = {res.realtime_factor:.1f}x real time '
               f'(target >= {REPLAY_TARGET_X:.0f}x {verdict}); ratio to baseline '
-              f'{res.wall_s / base.wall_s:.2f}, controller share {100 * share:.0f} %')
+              f'{res.wall_s / base_s:.2f}, controller share {100 * share:.0f} %{split}')
+
+
+def _time_allocator(ctrl) -> list:
+    """[seconds, calls] spent in the adapter's allocator during the replay ([] without one)."""
+    allocator = getattr(ctrl, 'allocator', None)
+    if allocator is None:
+        return []
+    spent = [0.0, 0]
+    real = allocator.allocate
+
+    def timed(*args, **kwargs):
+        start = time.perf_counter()
+        try:
+            return real(*args, **kwargs)
+        finally:
+            spent[0] += time.perf_counter() - start
+            spent[1] += 1
+    allocator.allocate = timed
+    return spent
 
 
 def main() -> None:
@@ -297,6 +324,7 @@ def main() -> None:
     p.add_argument('--seconds', type=float, default=60.0, help='recording stream length [s]')
     p.add_argument('--storage', choices=('mcap', 'sqlite3', 'both'), default='mcap')
     p.add_argument('--role', choices=('bench', 'publisher', 'counter'), default='bench')
+    p.add_argument('--replay-only', action='store_true', help='skip the recording benchmark')
     opts, _ = p.parse_known_args()
     if opts.role == 'publisher':
         return _publisher(1000.0, opts.seconds, subscribers=2)
@@ -305,7 +333,8 @@ def main() -> None:
     tmp = Path(tempfile.mkdtemp(prefix='bench_bags_'))
     try:
         bench_replay(tmp)
-        for storage in (('mcap', 'sqlite3') if opts.storage == 'both' else (opts.storage,)):
+        storages = ('mcap', 'sqlite3') if opts.storage == 'both' else (opts.storage,)
+        for storage in () if opts.replay_only else storages:
             bench_record(storage, opts.seconds, tmp)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
