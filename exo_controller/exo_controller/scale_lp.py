@@ -5,22 +5,25 @@ The allocator's saturation LP (`TensionSolver.max_scale`): the largest s in [0, 
     A T = tau_base + s tau_extra,   t_min <= T <= t_max,
 
 for A (n, n + 2) of full rank. With T = T_b + s T_e + N a (T_b = A^+ tau_base, T_e = A^+
-tau_extra, N = [n0 n1] orthonormal, paper 002, Eqs. 3-4) the bounds are six slabs in the
-a-plane whose offsets move linearly with s. By Helly's theorem six convex sets of the plane
-meet exactly when every three of them do, and three slabs p, q, r meet exactly when the box of
+tau_extra, N = [n0 n1] orthonormal, paper 002, Eqs. 3-4) the bounds are m slabs in the
+a-plane whose offsets move linearly with s. By Helly's theorem convex sets of the plane meet
+exactly when every three of them do, and three slabs p, q, r meet exactly when the box of
 their bounds meets the plane {x : nu . x = 0} of their linear dependency nu = n0_pqr x n1_pqr
 (the cross product of the two basis columns restricted to those rows, so nu . N_pqr = 0), i.e.
 
     nu . (T_b + s T_e)  in  [sum min(nu_l lo_l, nu_l hi_l), sum max(nu_l lo_l, nu_l hi_l)].
 
 Each of the C(m, 3) triples (20 for cable4) gives an interval of s; their intersection is the
-feasible set of s, exactly (no iteration, no tolerance on s). The triple that bounds s is the
+feasible set of s, exactly (no iteration; only a bound whose nu . T_e is at rounding level
+counts as parallel to the ray). The triple that bounds s is the
 LP's active set: nu = A^T w, and w = (A A^T)^-1 A nu is the separating direction in torque
 space (the equality multipliers of the LP) that `TensionSolver.surely_infeasible` needs.
 
-Hand-written because a conic / LP solver (Clarabel, HiGHS) spends about 100 us in set-up and
-iterations on this 3-variable problem, against about 20 us for one small SVD and 20 ratios;
-Clarabel stays the solver for other shapes and the cross-check in the tests.
+Hand-written because a conic / LP solver spends more in its set-up and iterations on this
+3-variable problem than one small SVD and 20 ratios take (on the saturated ticks of the cable4
+bench bag, interleaved: Clarabel's `max_scale` median 116 us, this one 76 us, and the
+certificate that follows 47 -> 17 us); Clarabel stays the solver for other shapes and the
+cross-check in the tests.
 """
 from __future__ import annotations
 
@@ -68,7 +71,8 @@ def _triples(m: int):
 
 class ScaleLP2D:
     """`max_scale_2d` for fixed bounds t_min, t_max (m,) [N] and tolerance `tol` [N]: the box's
-    centre and half-widths kept, so a call is the SVD and the triples' ratios."""
+    centre and half-widths kept, so a call is the SVD and the triples' ratios. Not reentrant
+    (one work buffer), like the solver workspaces of `TensionSolver`."""
 
     def __init__(self, t_min: np.ndarray, t_max: np.ndarray, tol: float) -> None:
         self.t_min, self.t_max, self.tol = t_min, t_max, float(tol)
