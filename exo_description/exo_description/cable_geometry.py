@@ -206,26 +206,24 @@ def load_cable_geometry(path: str | Path) -> CableGeometry:
     return parse_cable_geometry(data, source=str(path))
 
 
-# column order of [p, p rotated once, p rotated twice]: a x b = a[1,2,0] b[2,0,1] - a[2,0,1] b[1,2,0]
-_ROTATIONS = np.array([0, 1, 2, 1, 2, 0, 2, 0, 1])
-
-
 class CableKinematics:
     """Cable lengths and cable Jacobian of `geometry` on a pinocchio `model`, in one pass.
 
     A segment from p_a to p_b (world frame) with unit vector u pulls along the line whose Pluecker
     wrench is w = [u, p_a x u] = [p_b - p_a, p_a x p_b] / L, the same at both of its ends, so
-    d L / dq = w^T J (masked to the joints that move p_b but not p_a, minus the converse), J the
-    spatial Jacobian in the world frame (pinocchio `data.J`). Every point is a fixed offset in
-    its joint's frame, so all segment ends are one product of a constant matrix with the stacked
-    joint placements: about 20 numpy operations per evaluation, vectorised over the segments
-    (no library computes cable Jacobians; `Robot.cable_jacobian` is the frame-Jacobian form).
-    Holds its own pinocchio Data: one instance per thread.
+    d L / dq_k = +-w^T J_k for each joint k that moves p_b but not p_a (+) or the converse (-),
+    J the spatial Jacobian in the world frame (pinocchio `data.J`). Every point is a fixed offset
+    in its joint's frame, moved by one pinocchio `computeJointJacobians` placement. The few
+    segments and joints make this plain float arithmetic: a numpy call costs more than the
+    three-element vector work it would do (no library computes cable Jacobians;
+    `Robot.frame_jacobian` gives the frame-Jacobian form). Holds its own pinocchio Data: one
+    instance per thread.
     """
 
     def __init__(self, model: pin.Model, geometry: CableGeometry) -> None:
         self.model = model
         self._data = model.createData()
+        self._n_cables = len(geometry.cables)
         points, segments = [], []          # (joint id, position in the joint frame), (a, b, cable)
         for j, cable in enumerate(geometry.cables):
             points.append(self._in_joint_frame(geometry.cuff.frame,
@@ -233,35 +231,31 @@ class CableKinematics:
             for point in cable.route:
                 points.append(self._in_joint_frame(point.frame, point.position_m))
                 segments.append((len(points) - 2, len(points) - 1, j))
+        # points of the universe never move; the others are placed per call, grouped by joint
+        self._fixed_points = [tuple(float(x) for x in position) if joint == 0 else None
+                              for joint, position in points]
         joints = sorted({joint for joint, _ in points if joint != 0})
-        block = {0: 0, **{joint: g for g, joint in enumerate(joints, 1)}}
-        self._blocks = [(joint, slice(4 * g, 4 * g + 4)) for g, joint in enumerate(joints, 1)]
-        # stacked [R^T; t^T] (4, 3) per moving joint after the universe's identity block
-        self._placements = np.zeros((4 * (len(joints) + 1), 3))
-        self._placements[:3] = np.eye(3)
-
-        def homogeneous_row(k: int) -> np.ndarray:
-            joint, position = points[k]
-            row = np.zeros(self._placements.shape[0])
-            row[4 * block[joint]:4 * block[joint] + 3] = position
-            row[4 * block[joint] + 3] = 1.0
-            return row
+        self._blocks = [(joint, [(k, *(float(x) for x in position))
+                                 for k, (jk, position) in enumerate(points) if jk == joint])
+                        for joint in joints]
 
         def moved_by(k: int) -> np.ndarray:
-            mask = np.zeros(model.nv)
+            mask = np.zeros(model.nv, dtype=int)
             for joint in model.supports[points[k][0]]:
                 if joint > 0:
-                    mask[model.idx_vs[joint]] = 1.0
+                    mask[model.idx_vs[joint]] = 1
             return mask
 
-        n_seg = len(segments)
-        self._n_seg = n_seg
-        self._ends = np.array([homogeneous_row(a) for a, _, _ in segments]
-                              + [homogeneous_row(b) for _, b, _ in segments])
-        self._moved = np.array([moved_by(b) - moved_by(a) for a, b, _ in segments])
-        self._seg_sum = np.zeros((len(geometry.cables), n_seg))
-        self._seg_sum[[c for _, _, c in segments], np.arange(n_seg)] = 1.0
-        self._neg_seg_sum = -self._seg_sum
+        # (a, b, cable, joints that move b but not a, the converse): a joint is
+        # (velocity index, flat index of jacobian[velocity index, cable])
+        m = self._n_cables
+        self._segments = []
+        for a, b, j in segments:
+            sign = moved_by(b) - moved_by(a)
+            pulls, pushes = ([(int(k), int(k) * m + j) for k in np.flatnonzero(side)]
+                             for side in (sign > 0, sign < 0))
+            self._segments.append((a, b, j, tuple(pulls), tuple(pushes)))
+        self._jacobian_shape = (int(model.nv), m)
 
     def _in_joint_frame(self, frame: str, position_m) -> tuple:
         if not self.model.existFrame(frame):
@@ -270,21 +264,51 @@ class CableKinematics:
         return (int(placement.parentJoint),
                 placement.placement.act(np.asarray(position_m, dtype=float)))
 
+    def _evaluate(self, q: np.ndarray, with_lengths: bool):
+        data = self._data
+        pin.computeJointJacobians(self.model, data, q)
+        world = list(self._fixed_points)
+        omi = data.oMi
+        for joint, block in self._blocks:
+            (r00, r01, r02, tx), (r10, r11, r12, ty), (r20, r21, r22, tz), _ = \
+                omi[joint].homogeneous.tolist()
+            for k, x, y, z in block:
+                world[k] = (r00 * x + r01 * y + r02 * z + tx, r10 * x + r11 * y + r12 * z + ty,
+                            r20 * x + r21 * y + r22 * z + tz)
+        columns = data.J.T.tolist()
+        rows, m = self._jacobian_shape
+        jacobian = [0.0] * (rows * m)
+        lengths = [0.0] * m
+        sqrt = math.sqrt
+        for a, b, j, pulls, pushes in self._segments:
+            ax, ay, az = world[a]
+            bx, by, bz = world[b]
+            dx, dy, dz = bx - ax, by - ay, bz - az
+            length = sqrt(dx * dx + dy * dy + dz * dz)
+            lengths[j] += length
+            if length > 1e-12:
+                inverse = 1.0 / length
+                cx, cy, cz = ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
+                for k, flat in pulls:
+                    vx, vy, vz, wx, wy, wz = columns[k]
+                    jacobian[flat] -= inverse * (dx * vx + dy * vy + dz * vz
+                                                 + cx * wx + cy * wy + cz * wz)
+                for k, flat in pushes:
+                    vx, vy, vz, wx, wy, wz = columns[k]
+                    jacobian[flat] += inverse * (dx * vx + dy * vy + dz * vz
+                                                 + cx * wx + cy * wy + cz * wz)
+        jacobian = np.array(jacobian).reshape(self._jacobian_shape)
+        if with_lengths:
+            return np.array(lengths), jacobian
+        return jacobian
+
     def lengths_and_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(lengths (m,) [m], jacobian (n, m)) at joint positions q (n,) [rad], not validated.
 
         joint torque = jacobian @ tensions; jacobian = -(d lengths / dq)^T.
         """
-        data = self._data
-        pin.computeJointJacobians(self.model, data, q)
-        stacked = self._placements
-        for joint, rows in self._blocks:
-            stacked[rows] = data.oMi[joint].homogeneous[:3].T
-        ends = self._ends @ stacked[:, _ROTATIONS]
-        pa, pb = ends[:self._n_seg], ends[self._n_seg:]
-        seg = pb[:, :3] - pa[:, :3]
-        wrench = np.concatenate((seg, pa[:, 3:6] * pb[:, 6:9] - pa[:, 6:9] * pb[:, 3:6]), axis=1)
-        length = np.sqrt(np.einsum('si,si->s', seg, seg))
-        inverse = np.divide(1.0, length, out=np.zeros(self._n_seg), where=length > 1e-12)
-        jacobian = ((self._neg_seg_sum * inverse) @ (self._moved * (wrench @ data.J))).T
-        return self._seg_sum @ length, jacobian
+        return self._evaluate(q, True)
+
+    def jacobian(self, q: np.ndarray) -> np.ndarray:
+        """The jacobian (n, m) of `lengths_and_jacobian` alone, not validated."""
+        return self._evaluate(q, False)

@@ -68,6 +68,7 @@ _ROBOTS = {
 }
 
 _CACHE: dict = {}
+_FLOAT = np.dtype(float)
 
 
 def robot_names() -> tuple[str, ...]:
@@ -202,9 +203,10 @@ class Robot:
         self._kin = self.model.createData()
         self._dyn = self.model.createData()
         self._kin_key: Optional[bytes] = None
-        # np.triu(m) + np.triu(m, 1).T without building the masks each call
-        self._below_diagonal = np.tri(self.nq, k=-1, dtype=bool)
-        self._on_or_below_diagonal = np.tri(self.nq, dtype=bool)
+        self._vector_shape = (self.nq,)
+        # flat index of M[min(i, j), max(i, j)]: crba fills the upper triangle only
+        rows, cols = np.indices((self.nq, self.nq))
+        self._upper_index = np.minimum(rows, cols) * self.nq + np.maximum(rows, cols)
         self._frames_done: set = set()
         self.cable_geometry = cable_geometry
         self._setup_cables()
@@ -212,6 +214,15 @@ class Robot:
     # ------------------------------------------------------------------ validation
     def check_q(self, q: Any, field: str = 'q') -> np.ndarray:
         """A validated float copy of a joint vector (n,); ModelError naming `field` otherwise."""
+        return self._check(q, field, self.nq)
+
+    def _read_q(self, q: Any, field: str = 'q') -> np.ndarray:
+        """`check_q` without the copy when q is already a float vector (n,): for callers that
+        only read it during the call."""
+        if type(q) is np.ndarray and q.dtype == _FLOAT and q.shape == self._vector_shape:
+            values = q.tolist()
+            if math.isfinite(sum(values)):      # a finite sum has finite terms
+                return q
         return self._check(q, field, self.nq)
 
     def check_point(self, p: Any, field: str = 'p') -> np.ndarray:
@@ -232,7 +243,7 @@ class Robot:
 
     def within_limits(self, q: Any, tol: float = 0.0) -> bool:
         """True if lower - tol <= q <= upper + tol for every joint."""
-        q = self.check_q(q)
+        q = self._read_q(q)
         return bool(np.all(q >= self.lower - tol) and np.all(q <= self.upper + tol))
 
     # ------------------------------------------------------------------ kinematics
@@ -259,7 +270,7 @@ class Robot:
     @_locked
     def frame_position(self, q: Any, frame: str | int) -> np.ndarray:
         """Position (3,) [m] in the base frame of the origin of `frame` at q."""
-        q = self.check_q(q)
+        q = self._read_q(q)
         fid = frame if isinstance(frame, int) else self.frame_id(frame)
         self._kinematics(q)
         return np.array(self._frame(fid).translation)
@@ -267,7 +278,7 @@ class Robot:
     @_locked
     def frame_jacobian(self, q: Any, frame: str | int) -> np.ndarray:
         """Jacobian (6, n) of `frame`: linear velocity of its origin, then angular, in W."""
-        q = self.check_q(q)
+        q = self._read_q(q)
         fid = frame if isinstance(frame, int) else self.frame_id(frame)
         self._kinematics(q)
         return pin.getFrameJacobian(self.model, self._kin, fid, pin.LOCAL_WORLD_ALIGNED)
@@ -275,7 +286,7 @@ class Robot:
     @_locked
     def link_positions(self, q: Any) -> dict[str, np.ndarray]:
         """Origins (3,) [m] of every URDF link frame at q, by link name."""
-        q = self.check_q(q)
+        q = self._read_q(q)
         self._kinematics(q)
         out = {}
         for fid, frame in enumerate(self.model.frames):
@@ -286,14 +297,14 @@ class Robot:
     @_locked
     def end_point(self, q: Any) -> np.ndarray:
         """p_WE (3,) [m]: the end point (tool point or wrist) in the base frame."""
-        q = self.check_q(q)
+        q = self._read_q(q)
         self._kinematics(q)
         return np.array(self._frame(self.end_frame_id).translation)
 
     @_locked
     def end_point_jacobian(self, q: Any) -> np.ndarray:
         """J_WE (3, n): d p_WE / dq."""
-        q = self.check_q(q)
+        q = self._read_q(q)
         self._kinematics(q)
         return pin.getFrameJacobian(self.model, self._kin, self.end_frame_id,
                                     pin.LOCAL_WORLD_ALIGNED)[:3]
@@ -303,7 +314,7 @@ class Robot:
         """p_WA (3,) [m]: the elbow (paper 001 Eq. 11 for rehab4). 4-DoF arms only."""
         if self.elbow_frame_id is None:
             raise ModelError(f'{self.name} has no elbow frame')
-        q = self.check_q(q)
+        q = self._read_q(q)
         self._kinematics(q)
         return np.array(self._frame(self.elbow_frame_id).translation)
 
@@ -321,44 +332,43 @@ class Robot:
     @_locked
     def potential_energy(self, q: Any) -> float:
         """U(q) [J] of gravity, zero at the base origin (paper 000 Sec. 2.1 U for industrial6)."""
-        q = self.check_q(q)
+        q = self._read_q(q)
         return float(pin.computePotentialEnergy(self.model, self._dyn, q))
 
-    @_locked
     def gravity_torque(self, q: Any) -> np.ndarray:
         """g(q) = dU/dq (n,) [N m]: the joint torque that holds the arm still."""
-        q = self.check_q(q)
-        return np.array(pin.computeGeneralizedGravity(self.model, self._dyn, q))
+        q = self._read_q(q)
+        with self._lock:
+            g = pin.computeGeneralizedGravity(self.model, self._dyn, q)
+            return g if g.base is None else g.copy()
 
-    @_locked
     def mass_matrix(self, q: Any) -> np.ndarray:
         """M(q) (n, n) [kg m^2], symmetric positive definite."""
-        q = self.check_q(q)
-        m = pin.crba(self.model, self._dyn, q)      # the upper triangle only
-        return (np.where(self._below_diagonal, 0.0, m)
-                + np.where(self._on_or_below_diagonal, 0.0, m).T)
+        q = self._read_q(q)
+        with self._lock:
+            return pin.crba(self.model, self._dyn, q).take(self._upper_index)
 
     @_locked
     def nonlinear_effects(self, q: Any, v: Any) -> np.ndarray:
         """C(q, v) v + g(q) (n,) [N m]."""
-        q = self.check_q(q)
-        v = self.check_q(v, 'v')
+        q = self._read_q(q)
+        v = self._read_q(v, 'v')
         return np.array(pin.nonLinearEffects(self.model, self._dyn, q, v))
 
     @_locked
     def inverse_dynamics(self, q: Any, v: Any, a: Any) -> np.ndarray:
         """tau = M(q) a + C(q, v) v + g(q) (n,) [N m] (RNEA)."""
-        q = self.check_q(q)
-        v = self.check_q(v, 'v')
-        a = self.check_q(a, 'a')
+        q = self._read_q(q)
+        v = self._read_q(v, 'v')
+        a = self._read_q(a, 'a')
         return np.array(pin.rnea(self.model, self._dyn, q, v, a))
 
     @_locked
     def forward_dynamics(self, q: Any, v: Any, tau: Any) -> np.ndarray:
         """Joint accelerations (n,) [rad/s^2] under torque tau (ABA)."""
-        q = self.check_q(q)
-        v = self.check_q(v, 'v')
-        tau = self.check_q(tau, 'tau')
+        q = self._read_q(q)
+        v = self._read_q(v, 'v')
+        tau = self._read_q(tau, 'tau')
         return np.array(pin.aba(self.model, self._dyn, q, v, tau))
 
     # ------------------------------------------------------------------ cables
@@ -438,16 +448,17 @@ class Robot:
     def cable_points(self, q: Any) -> list[np.ndarray]:
         """Per cable, the points (k, 3) [m] in W: motor exit, eyelets..., anchor."""
         self._require_cables()
-        points, _ = self._cable_world_points(self.check_q(q))
+        points, _ = self._cable_world_points(self._read_q(q))
         f = self._cable_first
         return [points[f[j]:f[j + 1]].copy() for j in range(len(f) - 1)]
 
-    @_locked
     def cable_lengths_and_jacobian(self, q: Any) -> tuple[np.ndarray, np.ndarray]:
         """(`cable_lengths`, `cable_jacobian`) at q from one pass
         (`cable_geometry.CableKinematics`)."""
         self._require_cables()
-        return self._cable_kinematics.lengths_and_jacobian(self.check_q(q))
+        q = self._read_q(q)
+        with self._lock:
+            return self._cable_kinematics.lengths_and_jacobian(q)
 
     def cable_lengths(self, q: Any) -> np.ndarray:
         """Cable lengths (m,) [m]: sum of the straight segments motor -> eyelets -> anchor."""
@@ -455,7 +466,10 @@ class Robot:
 
     def cable_jacobian(self, q: Any) -> np.ndarray:
         """(n, m): joint torque = cable_jacobian(q) @ tensions; equals -(d lengths / dq)^T."""
-        return self.cable_lengths_and_jacobian(q)[1]
+        self._require_cables()
+        q = self._read_q(q)
+        with self._lock:
+            return self._cable_kinematics.jacobian(q)
 
     def with_motor_angles(self, angles_rad: Sequence[float]) -> 'Robot':
         """The same arm with the shoulder-cuff motors at new angles [rad] (paper 002 Sec. III-B)."""

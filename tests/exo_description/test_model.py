@@ -328,3 +328,78 @@ def test_frame_helpers_agree_with_the_end_point_and_elbow():
                                   robot.end_point_jacobian(q))
     with pytest.raises(ModelError, match='tibia'):
         robot.frame_position(q, 'tibia')
+
+
+def _former_mass_matrix(robot, q):
+    """Robot.mass_matrix as it was before the flat-index copy: crba's upper triangle mirrored."""
+    m = pin.crba(robot.model, robot.model.createData(), q)
+    n = robot.nq
+    return (np.where(np.tri(n, k=-1, dtype=bool), 0.0, m)
+            + np.where(np.tri(n, dtype=bool), 0.0, m).T)
+
+
+@pytest.mark.parametrize('name', ROBOTS)
+def test_dynamics_match_the_former_implementation_bit_for_bit(name):
+    robot = load_robot(name)
+    rng = np.random.default_rng(40)
+    span = robot.upper - robot.lower
+    qs = rng.uniform(robot.lower - 0.2 * span, robot.upper + 0.2 * span, size=(2000, robot.nq))
+    qs[:3] = [robot.lower, robot.upper, np.zeros(robot.nq)]
+    fresh = robot.model.createData()
+    for q in qs:
+        q_before = q.copy()
+        m = robot.mass_matrix(q)
+        np.testing.assert_array_equal(m, _former_mass_matrix(robot, q))
+        np.testing.assert_array_equal(m, m.T)
+        np.testing.assert_array_equal(robot.gravity_torque(q),
+                                      pin.computeGeneralizedGravity(robot.model, fresh, q))
+        np.testing.assert_array_equal(q, q_before)
+
+
+@pytest.mark.parametrize('name', ROBOTS)
+def test_dynamics_results_are_fresh_arrays(name):
+    robot = load_robot(name)
+    q = 0.5 * (robot.lower + robot.upper)
+    g, m = robot.gravity_torque(q), robot.mass_matrix(q)
+    expected_g, expected_m = g.copy(), m.copy()
+    g[:] = 99.0
+    m[:] = 99.0
+    np.testing.assert_array_equal(robot.gravity_torque(q), expected_g)
+    np.testing.assert_array_equal(robot.mass_matrix(q), expected_m)
+
+
+@pytest.mark.parametrize('bad, match', [
+    (np.array([0.1, 0.2, 0.3]), r'^q: arr.shape=\(3,\) but cable4 needs \(4,\)'),
+    (np.array([0.1, np.nan, 0.3, 0.4]), r'^q: not finite'),
+    (np.array([0.1, np.inf, 0.3, 0.4]), r'^q: not finite'),
+    (np.array([np.inf, -np.inf, 0.3, 0.4]), r'^q: not finite'),
+    (np.array([[0.1, 0.2, 0.3, 0.4]]), r'^q: arr.shape=\(1, 4\)'),
+    (np.zeros(8)[::2] + np.array([0.0, np.nan, 0.0, 0.0]), r'^q: not finite'),
+])
+def test_bad_float_arrays_raise_model_errors_naming_the_field(bad, match):
+    """ndarrays take the copy-free check: the same errors as lists."""
+    robot = load_robot('cable4')
+    for call in (robot.gravity_torque, robot.mass_matrix, robot.cable_jacobian,
+                 robot.cable_lengths, robot.cable_lengths_and_jacobian, robot.end_point,
+                 robot.potential_energy):
+        with pytest.raises(ModelError, match=match):
+            call(bad)
+    with pytest.raises(ModelError, match=r'^v: not finite' if 'finite' in match else '^v:'):
+        robot.nonlinear_effects(np.zeros(4), bad)
+
+
+def test_huge_finite_joint_values_are_accepted():
+    """Their sum overflows to inf; the check must still see finite values."""
+    robot = load_robot('cable4')
+    q = np.array([1e308, 1e308, 0.0, 0.0])
+    robot.check_q(q)
+    assert robot.gravity_torque(q).shape == (4,)
+    assert np.array(robot.within_limits(q)).dtype == bool
+    int_q = np.array([0, 1, 0, 1])
+    np.testing.assert_array_equal(robot.gravity_torque(int_q), robot.gravity_torque(int_q * 1.0))
+    np.testing.assert_array_equal(robot.cable_jacobian(int_q), robot.cable_jacobian([0, 1., 0, 1]))
+    strided = np.zeros(8)
+    strided[::2] = [0.1, 0.2, 0.3, 0.4]
+    contiguous = np.array([0.1, 0.2, 0.3, 0.4])
+    for call in (robot.gravity_torque, robot.mass_matrix, robot.cable_jacobian, robot.end_point):
+        np.testing.assert_array_equal(call(strided[::2]), call(contiguous))
