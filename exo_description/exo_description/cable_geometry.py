@@ -268,10 +268,10 @@ class CableKinematics:
         data = self._data
         pin.computeJointJacobians(self.model, data, q)
         world = list(self._fixed_points)
-        omi = data.oMi
+        placements = data.oMi.tolist()          # one list beats indexing pinocchio's vector
         for joint, block in self._blocks:
             (r00, r01, r02, tx), (r10, r11, r12, ty), (r20, r21, r22, tz), _ = \
-                omi[joint].homogeneous.tolist()
+                placements[joint].homogeneous.tolist()
             for k, x, y, z in block:
                 world[k] = (r00 * x + r01 * y + r02 * z + tx, r10 * x + r11 * y + r12 * z + ty,
                             r20 * x + r21 * y + r22 * z + tz)
