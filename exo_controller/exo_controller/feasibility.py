@@ -31,7 +31,7 @@ from .errors import ControllerInputError
 from .safety import check_vector
 
 __all__ = ['TensionFeasibility', 'MarginSolution', 'max_margin', 'max_margin_batch',
-           'nullspace_split', 'nullspace_split_2d', 'check_bounds']
+           'nullspace_split', 'nullspace_split_2d', 'svd_2d', 'Svd2D', 'check_bounds']
 
 _RANK_RTOL = 1e-9        # singular values below this times the largest count as zero
 _CONSISTENT_TOL = 1e-9   # [N m] largest residual of A T_bar = B that still counts as consistent
@@ -71,13 +71,24 @@ def nullspace_split(jacobian: np.ndarray, tau: np.ndarray):
     return t_bar, vt[rank:].T, residual
 
 
-def nullspace_split_2d(jacobian: np.ndarray, tau: np.ndarray) -> Optional[tuple]:
-    """`nullspace_split` for a full-rank (n, n + 2) A as plain-float lists (t_bar, n0, n1), n0
-    and n1 the two basis vectors, without the residual; None unless A has that shape and rank.
+class Svd2D:
+    """One LAPACK SVD A = U diag(S) V^T of a full-rank (n, n + 2) cable Jacobian, for the
+    callers that need T_bar = A^+ tau of several torques on one A (`nullspace_split_2d`,
+    `scale_lp.ScaleLP2D.solve`, the allocator's solves of one tick): `jacobian` the array it
+    factorises (checked by identity), u, sv, vt as dgesdd returns them, v_rows = vt as lists,
+    norm = ||A||_2 (the largest singular value)."""
 
-    One LAPACK SVD and the same rank rule; lists because the 2-D allocators use these few
-    dozen numbers one by one, where every numpy call on them costs about 1 us.
-    """
+    __slots__ = ('jacobian', 'u', 'sv', 'vt', 'v_rows', 'norm')
+
+    def __init__(self, jacobian: np.ndarray, u: np.ndarray, sv: np.ndarray, vt: np.ndarray,
+                 norm: float) -> None:
+        self.jacobian, self.u, self.sv, self.vt, self.norm = jacobian, u, sv, vt, norm
+        self.v_rows = vt.tolist()
+
+
+def svd_2d(jacobian: np.ndarray) -> Optional[Svd2D]:
+    """The SVD of `nullspace_split_2d` alone (the same call and rank rule): None unless A is
+    (n, n + 2), n >= 1, of full rank."""
     n, m = jacobian.shape
     if m != n + 2 or n == 0:
         return None
@@ -87,8 +98,25 @@ def nullspace_split_2d(jacobian: np.ndarray, tau: np.ndarray) -> Optional[tuple]
     s = sv.tolist()
     if not s[-1] > _RANK_RTOL * max(s[0], 1e-300):
         return None
-    v = vt.tolist()
-    return (((tau @ u) / sv) @ vt[:n]).tolist(), v[n], v[n + 1]
+    return Svd2D(jacobian, u, sv, vt, s[0])
+
+
+def nullspace_split_2d(jacobian: np.ndarray, tau: np.ndarray,
+                       svd: Optional[Svd2D] = None) -> Optional[tuple]:
+    """`nullspace_split` for a full-rank (n, n + 2) A as plain-float lists (t_bar, n0, n1), n0
+    and n1 the two basis vectors, without the residual; None unless A has that shape and rank.
+
+    One LAPACK SVD and the same rank rule; lists because the 2-D allocators use these few
+    dozen numbers one by one, where every numpy call on them costs about 1 us. `svd`: that
+    SVD of this `jacobian` from `svd_2d` (the same bits), reused instead of a new one.
+    """
+    if svd is None or svd.jacobian is not jacobian:
+        svd = svd_2d(jacobian)
+        if svd is None:
+            return None
+    n = svd.sv.shape[0]
+    v = svd.v_rows
+    return (((tau @ svd.u) / svd.sv) @ svd.vt[:n]).tolist(), v[n], v[n + 1]
 
 
 class MarginSolution:

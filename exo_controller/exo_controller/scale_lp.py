@@ -34,7 +34,7 @@ from typing import Optional
 import numpy as np
 from scipy.linalg import lapack
 
-from .feasibility import _RANK_RTOL
+from .feasibility import _RANK_RTOL, Svd2D
 from .polygon_qp import feasible_tol
 
 __all__ = ['ScaleLP2D', 'ScaleSolution', 'max_scale_2d']
@@ -82,17 +82,22 @@ class ScaleLP2D:
         self._box = np.empty((3, t_min.shape[0]))            # rows mid, T_b, T_e of a call
         self._box[0] = self._mid
 
-    def solve(self, jacobian: np.ndarray, tau_pair: np.ndarray) -> Optional[ScaleSolution]:
+    def solve(self, jacobian: np.ndarray, tau_pair: np.ndarray,
+              svd: Optional[Svd2D] = None) -> Optional[ScaleSolution]:
         """max s in [0, 1] with tau_pair[0] + s tau_pair[1] admissible through `jacobian` (n,
         n + 2), finite float arrays; None unless A has that shape and full rank (the caller's
         general LP then decides). tau_base counts as admissible when every bound widened by
-        `tol` admits it; s itself is exact (no widening), clipped to [0, 1]."""
+        `tol` admits it; s itself is exact (no widening), clipped to [0, 1]. `svd`: the
+        `feasibility.svd_2d` of this `jacobian` (the same SVD), used instead of a new one."""
         n, m = jacobian.shape
         if m != n + 2 or n == 0 or m != self._mid.shape[0]:
             return None
-        u, sv, vt, info = lapack.dgesdd(jacobian, full_matrices=1)
-        if info != 0 or not sv[-1] > _RANK_RTOL * max(sv[0], 1e-300):
-            return None
+        if svd is not None and svd.jacobian is jacobian:
+            u, sv, vt = svd.u, svd.sv, svd.vt
+        else:
+            u, sv, vt, info = lapack.dgesdd(jacobian, full_matrices=1)
+            if info != 0 or not sv[-1] > _RANK_RTOL * max(sv[0], 1e-300):
+                return None
         head = vt[:n]
         np.matmul((tau_pair @ u) / sv, head, out=self._box[1:])   # T_b, T_e; paper 002, Eq. 3
         d_mat = np.multiply.outer(vt[n], vt[n + 1])

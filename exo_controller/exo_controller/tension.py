@@ -60,7 +60,7 @@ import scipy.sparse as sp
 from scipy.optimize import linprog
 
 from .errors import ControllerInputError
-from .feasibility import check_bounds, nullspace_split, nullspace_split_2d
+from .feasibility import Svd2D, check_bounds, nullspace_split, nullspace_split_2d, svd_2d
 from .polygon_qp import (feasible_tol, min_norm_2d, min_norm_2d_dual, min_sum_2d,
                          min_sum_2d_simplex)
 from .safety import check_vector
@@ -71,6 +71,7 @@ __all__ = ['AllocationMethod', 'AllocationResult', 'TensionSolver', 'TensionAllo
 _OSQP_SETTINGS = dict(verbose=False, polishing=True, eps_abs=1e-4, eps_rel=1e-4,
                       max_iter=4000, warm_starting=True, polish_refine_iter=5)
 _OSQP_TIGHT = dict(eps_abs=1e-10, eps_rel=1e-10, max_iter=50000)
+_INF = float('inf')
 _SCALE_MARGIN = 0.999     # a scaled torque just inside the boundary, so the method's solve succeeds
 
 
@@ -144,7 +145,9 @@ class TensionSolver:
         self._scale_b = np.concatenate([np.zeros(n_joints), self.t_max, [1.0], -self.t_min, [0.0]])
         self._scale_lp = None                             # max_scale's LP workspace
         self._scale_dual = None                           # its last multipliers of A T - s e = b
+        self._dual_lists = None                           # (those, as a list, their norm)
         self._deferring = False
+        self._svd_kept = None                             # the last SVD a solve computed
 
     # -- set-up ----------------------------------------------------------------------------
     def _setup_osqp(self) -> None:
@@ -166,14 +169,16 @@ class TensionSolver:
         self._raw = raw if all(hasattr(raw, a) for a in needed) else None
 
     # -- public ----------------------------------------------------------------------------
-    def solve(self, jacobian, tau, reaction=None, *,
-              defer_nearest: bool = False) -> Optional[AllocationResult]:
+    def solve(self, jacobian, tau, reaction=None, *, defer_nearest: bool = False,
+              svd: Optional[Svd2D] = None) -> Optional[AllocationResult]:
         """Tensions for `tau` [N m] through `jacobian` (n, m); see the module docstring. With
-        `defer_nearest`, None where the answer would be `nearest(jacobian, tau)` (not computed)."""
+        `defer_nearest`, None where the answer would be `nearest(jacobian, tau)` (not computed).
+        `svd`: `feasibility.svd_2d(jacobian)` when the caller has it (the same SVD, so the same
+        answer), for several torques on one A."""
         start = time.perf_counter()
         if self._polygon:
             jac, tau, rows, tau_list = self._check_lists(jacobian, tau)
-            split = nullspace_split_2d(jac, tau)
+            split = nullspace_split_2d(jac, tau, self._svd_of(jac, svd))
             if split is not None:
                 tensions, status = self._polygon_2d(split)
                 if tensions is not None:
@@ -194,7 +199,7 @@ class TensionSolver:
             else:
                 if reaction is None:
                     raise ControllerInputError('method safety needs the reaction map of the state')
-                tensions, feasible, status = self._safety(jac, tau, reaction)
+                tensions, feasible, status = self._safety(jac, tau, reaction, svd)
                 if feasible and status.startswith('safety'):
                     result = self._result_lists(jac.tolist(), tau.tolist(), tensions.tolist(),
                                                 status, start)
@@ -205,6 +210,13 @@ class TensionSolver:
         if tensions is None:
             return None
         return self._result(jac, tau, tensions, feasible, status, start)
+
+    def _svd_of(self, jac: np.ndarray, svd: Optional[Svd2D]) -> Optional[Svd2D]:
+        """`svd` when it factorises this (checked) `jac`, else `svd_2d(jac)`, kept in
+        `_svd_kept` for the allocator's later solves of the same A."""
+        if svd is None or svd.jacobian is not jac:
+            svd = self._svd_kept = svd_2d(jac)
+        return svd
 
     def _polygon_2d(self, split):
         """min_norm / min_sum on the plain-float split: (T list, status) when solved, (None,
@@ -258,14 +270,16 @@ class TensionSolver:
         tensions, feasible, status = self._nearest(jac, tau)
         return self._result(jac, tau, tensions, feasible, status, start)
 
-    def max_scale(self, jacobian, tau_base, tau_extra) -> Optional[float]:
+    def max_scale(self, jacobian, tau_base, tau_extra, *,
+                  svd: Optional[Svd2D] = None) -> Optional[float]:
         """Largest s in [0, 1] with tau_base + s tau_extra admissible (the top of the interval
         of such s, which need not hold 0); None when no s in [0, 1] is. A 2-D nullspace
         (exact_2d and A of full rank): exactly, by `scale_lp.ScaleLP2D` (one SVD and the
         C(m, 3) cable triples; tau_base within the polygon's bound tolerance). Otherwise one
         LP over x = (T, s) by Clarabel: A T - s tau_extra = tau_base, bounds; its workspace is
         built on the first call and only `update`d after. Either keeps its multipliers (the
-        separating direction w in torque space) for `surely_infeasible`."""
+        separating direction w in torque space) for `surely_infeasible`. `svd`: as in
+        `solve`."""
         jac, pair = self._check_scale(jacobian, tau_base, tau_extra)
         exact = self.__dict__.get('_scale_exact')
         if exact is None:
@@ -274,7 +288,7 @@ class TensionSolver:
                 ScaleLP2D(self.t_min, self.t_max, self._bound_tol)
                 if self.exact_2d and self.n_cables == self.n_joints + 2 else False)
         if exact:
-            solution = exact.solve(jac, pair)
+            solution = exact.solve(jac, pair, svd)
             if solution is not None:              # else A is rank deficient: the general LP
                 self._scale_dual = solution.multipliers_nm
                 return solution.scale
@@ -336,24 +350,46 @@ class TensionSolver:
         if (jac.shape != (self.n_joints, self.n_cables) or tau_arr.shape != (self.n_joints,)
                 or not isfinite(float(jac.sum()) + float(tau_arr.sum()))):
             jac, tau_arr = self._check(jac, tau_arr)
-        w = self._scale_dual
-        if w is None:
-            return False
-        w_list = w.tolist()
-        norm = sum(x * x for x in w_list) ** 0.5
+        bound = 2.0 * self.n_joints ** 0.5 * self.residual_tol_nm
+        return self._dual_distance(jac, tau_arr.tolist()) > bound
+
+    def _dual_distance(self, jac: np.ndarray, tau_list: list) -> float:
+        """`surely_infeasible`'s lower bound on min over the box of ||A T - tau||_2 [N m] for
+        checked, finite A and tau (-inf without usable multipliers)."""
+        dual = self._scale_dual
+        if dual is None:
+            return -_INF
+        kept = self._dual_lists
+        if kept is None or kept[0] is not dual:
+            w_list = dual.tolist()
+            kept = self._dual_lists = (dual, w_list, sum(x * x for x in w_list) ** 0.5)
+        _, w_list, norm = kept
         if not (norm > 0.0 and isfinite(norm)):
-            return False
+            return -_INF
         low = high = 0.0                          # min and max over the box of w . A T
-        for c, lo, hi in zip((w @ jac).tolist(), self._lo, self._hi):
+        for c, lo, hi in zip((dual @ jac).tolist(), self._lo, self._hi):
             if c >= 0.0:
                 low += c * lo
                 high += c * hi
             else:
                 low += c * hi
                 high += c * lo
-        w_tau = sum(map(mul, w_list, tau_arr.tolist()))
-        distance = max(low - w_tau, w_tau - high) / norm
-        return distance > 2.0 * self.n_joints ** 0.5 * self.residual_tol_nm
+        w_tau = sum(map(mul, w_list, tau_list))
+        return max(low - w_tau, w_tau - high) / norm
+
+    def _polygon_surely_empty(self, svd: Svd2D, tau_arr: np.ndarray) -> bool:
+        """True only when `solve(svd.jacobian, tau, defer_nearest=True)` of a min_norm solver
+        returns None (the polygon widened by the bound tolerance is empty), by `_dual_distance`
+        with the kept multipliers: a point the polygon solvers accept lies within bound_tol of
+        the box, so its clipping is a box point with ||A T - tau||_2 <= ||A||_2 sqrt(m)
+        bound_tol (+ rounding); a larger distance rules it out, with a factor 2, the residual
+        tolerance and a relative 1e-9 of tau to spare."""
+        tau_list = tau_arr.tolist()
+        tau_norm = sum([x * x for x in tau_list]) ** 0.5
+        bound = (2.0 * (svd.norm * self.n_cables ** 0.5 * self._bound_tol
+                        + self.n_joints ** 0.5 * self.residual_tol_nm)
+                 + 1e-9 * (1.0 + tau_norm))
+        return self._dual_distance(svd.jacobian, tau_list) > bound
 
     # -- methods ---------------------------------------------------------------------------
     def _split_2d(self, jac, tau):
@@ -437,7 +473,7 @@ class TensionSolver:
             return self._nearest(jac, tau)
         return t_bar + null_basis @ res.x, True, 'highs optimal'
 
-    def _safety(self, jac, tau, reaction):
+    def _safety(self, jac, tau, reaction, svd=None):
         offset = np.asarray(reaction.offset, dtype=float)
         gain = np.asarray(reaction.gain, dtype=float)
         critical = np.asarray(reaction.critical, dtype=float)
@@ -446,7 +482,7 @@ class TensionSolver:
             raise ControllerInputError(f'reaction map {offset.shape=} {gain.shape=} '
                                        f'{critical.shape=} does not fit {self.n_cables} cables')
         if self.exact_2d and self.n_cables == self.n_joints + 2 and offset.shape[1] == 3:
-            split = nullspace_split_2d(jac, tau)
+            split = nullspace_split_2d(jac, tau, self._svd_of(jac, svd))
             if split is not None:
                 found = self._safety_2d(offset, gain, critical, split)
                 if found is not None:
@@ -635,6 +671,10 @@ class TensionAllocator:
             robot.tension_min if t_min is None else t_min,
             robot.tension_max if t_max is None else t_max, method, **solver_options)
         self._reaction = None
+        self._saturated = False           # the last allocate reached max_scale
+        # the first solve's None may be certified in advance (min_norm: its solve keeps no state
+        # on the polygon path, so not running it changes no later answer)
+        self._skip_ok = self.solver.method is AllocationMethod.MIN_NORM and self.solver._polygon
         if self.solver.method is AllocationMethod.SAFETY:
             from .reaction import ReactionModel
             self._reaction = ReactionModel(robot)
@@ -653,29 +693,46 @@ class TensionAllocator:
 
     def allocate(self, q, tau, qd=None, qdd=None) -> AllocationResult:
         """Tensions [N] that make the joint torque `tau` [N m] at configuration q [rad]; when
-        no admissible T makes it, gravity plus the largest feasible fraction of the rest."""
+        no admissible T makes it, gravity plus the largest feasible fraction of the rest. A
+        2-D nullspace: one SVD of A for every solve of the call (`feasibility.svd_2d`)."""
         start = time.perf_counter()
         q = check_vector(q, self.robot.nq, 'q')
         tau = check_vector(tau, self.robot.nq, 'tau')
         jac = self.robot.cable_jacobian(q)
+        solver = self.solver
+        svd = None
+        if (self._saturated and self._skip_ok and type(jac) is np.ndarray
+                and jac.dtype == np.float64 and jac.shape == (solver.n_joints, solver.n_cables)
+                and isfinite(float(jac.sum()))):
+            svd = svd_2d(jac)
         # the nearest tensions (BVLS) only when they are the answer: not when the scaled demand
-        # is sent, which the duality bound of `surely_infeasible` tells before BVLS runs
-        result = self._solve(jac, q, tau, qd, qdd, defer_nearest=True)
-        if result is not None and result.feasible:
-            return result
+        # is sent, which the duality bound of `surely_infeasible` tells before BVLS runs. After
+        # a saturated call, the same bound with its multipliers may tell that the first solve
+        # would find the polygon empty (and return None), so it is not run.
+        if svd is not None and solver._polygon_surely_empty(svd, tau):
+            result = None
+        else:
+            result = self._solve(jac, q, tau, qd, qdd, True, svd)
+            if result is not None and result.feasible:
+                self._saturated = False
+                return result
+            kept = solver._svd_kept               # the SVD that solve computed, if of this A
+            if svd is None and kept is not None and kept.jacobian is jac:
+                svd = kept
+        self._saturated = True
         gravity = self.robot.gravity_torque(q)
         extra = tau - gravity
-        s = self.solver.max_scale(jac, gravity, extra)
-        if result is None and (s is None or not self.solver.surely_infeasible(jac, tau)):
-            result = self.solver.nearest(jac, tau)
+        s = solver.max_scale(jac, gravity, extra, svd=svd)
+        if result is None and (s is None or not solver.surely_infeasible(jac, tau)):
+            result = solver.nearest(jac, tau)
             if result.feasible:
                 return result
         if s is None:
             return result
         scale = _SCALE_MARGIN * s
-        scaled = self._solve(jac, q, gravity + scale * extra, qd, None)
+        scaled = self._solve(jac, q, gravity + scale * extra, qd, None, False, svd)
         if not scaled.feasible:
-            return result if result is not None else self.solver.nearest(jac, tau)
+            return result if result is not None else solver.nearest(jac, tau)
         return AllocationResult(
             tensions_n=scaled.tensions_n, feasible=False,
             residual_nm=float(abs(jac @ scaled.tensions_n - tau).max()),
@@ -684,14 +741,14 @@ class TensionAllocator:
             status=f'scaled to {scale:.3f} of the demand above gravity; {scaled.status}',
             scale=scale)
 
-    def _solve(self, jac, q, tau, qd, qdd, defer_nearest: bool = False):
+    def _solve(self, jac, q, tau, qd, qdd, defer_nearest: bool = False, svd=None):
         reaction = None
         if self._reaction is not None:
             qd = np.zeros(self.robot.nq) if qd is None else check_vector(qd, self.robot.nq, 'qd')
             qdd = check_vector(self.robot.forward_dynamics(q, qd, tau) if qdd is None else qdd,
                                self.robot.nq, 'qdd')
             reaction = self._reaction.reaction_map_checked(q, qd, qdd)   # q checked in allocate
-        return self.solver.solve(jac, tau, reaction, defer_nearest=defer_nearest)
+        return self.solver.solve(jac, tau, reaction, defer_nearest=defer_nearest, svd=svd)
 
     def hold(self, q) -> AllocationResult:
         """Tensions that hold the arm still at q against gravity (qd = qdd = 0)."""
