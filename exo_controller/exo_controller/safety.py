@@ -8,14 +8,15 @@
 - `clamp_position` / `clamp_velocity`: the same for position-interface commands.
 - `check_state`: a measured state is finite and of the robot's size, else ControllerInputError.
 - `mass_modes`: the modes of a diagonal gain about M(q), computed once per cycle and shared by
-  `sampled_damping` and `capped_stiffness` (one Cholesky factor of M for every gain, and one
-  eigendecomposition for gains proportional to each other).
+  `sampled_damping` and `capped_stiffness` (one symmetric eigendecomposition per gain, and one
+  for gains proportional to each other).
 """
 from __future__ import annotations
 
 from typing import Optional
 
 import numpy as np
+from scipy.linalg import lapack
 
 from .errors import ControllerInputError
 
@@ -102,7 +103,13 @@ def gain_ratio(gains, reference) -> Optional[float]:
 
 
 def mass_factor(mass) -> tuple:
-    """(L, L^-1) with M = L L^T: the part of the modes of every gain about M that depends on M only."""
+    """(L, L^-1) with M = L L^T: the part of the modes of every gain about M that depends on M only.
+
+    np.linalg.LinAlgError if M is not finite (Cholesky passes an infinite diagonal entry on as
+    NaN) or not positive definite.
+    """
+    if not np.isfinite(mass).all():
+        raise np.linalg.LinAlgError('Matrix is not finite')
     factor = np.linalg.cholesky(mass)
     return factor, np.linalg.inv(factor)
 
@@ -110,13 +117,36 @@ def mass_factor(mass) -> tuple:
 def mass_modes(mass, gains, factor=None) -> tuple:
     """(mu, M Phi) of the generalised eigenproblem diag(gains) phi = mu M phi, Phi^T M Phi = I.
 
-    `factor` is `mass_factor(mass)`, to share it between gains of the same cycle. With
-    M = L L^T it is the symmetric problem (L^-1 diag(gains) L^-T) y = mu y, phi = L^-T y, so
-    M phi = L y.
+    With every gain > 0 and no `factor` it is one LAPACK symmetric eigensolver call: with
+    G = diag(gains), S = G^-1/2 M G^-1/2 = Z diag(lam) Z^T gives mu = 1 / lam and
+    M Phi = G^1/2 Z diag(lam)^1/2 (no Cholesky factor, and no inverse of one). Otherwise
+    `factor` is `mass_factor(mass)` (computed here if None) and it is the symmetric problem
+    (L^-1 G L^-T) y = mu y with M = L L^T, phi = L^-T y, so M phi = L y. mu is ascending on
+    both paths; a mass matrix that is not finite and positive definite raises
+    np.linalg.LinAlgError on either.
     """
+    gains = np.asarray(gains, dtype=float)
+    if factor is None and gains.min() > 0.0:
+        lam, m_phi = _scaled_modes(mass, gains)
+        return 1.0 / lam[::-1], (m_phi * np.sqrt(lam))[:, ::-1]
     lower, lower_inv = mass_factor(mass) if factor is None else factor
-    mu, y = np.linalg.eigh((lower_inv * np.asarray(gains, dtype=float)) @ lower_inv.T)
+    mu, y = np.linalg.eigh((lower_inv * gains) @ lower_inv.T)
     return mu, lower @ y
+
+
+def _scaled_modes(mass, gains) -> tuple:
+    """(lam, G^1/2 Z) with G^-1/2 M G^-1/2 = Z diag(lam) Z^T, for gains > 0 (see `mass_modes`)."""
+    root = np.sqrt(gains)
+    root_col = root[:, None]
+    scaled = mass / (root * root_col)
+    if not np.isfinite(scaled).all():
+        raise np.linalg.LinAlgError('Matrix is not finite')
+    lam, z, info = lapack.dsyev(scaled, lower=1)
+    if info != 0:
+        raise np.linalg.LinAlgError(f'Eigenvalues did not converge (dsyev info={info})')
+    if not lam[0] > 0.0:
+        raise np.linalg.LinAlgError('Matrix is not positive definite')
+    return lam, root_col * z
 
 
 def modal_terms(mass_of, q, damping, v, stiffness, e, period_s=None,
@@ -125,11 +155,36 @@ def modal_terms(mass_of, q, damping, v, stiffness, e, period_s=None,
     (`capped_stiffness`) when `period_s` / `max_frequency_rad_s` are given.
 
     `mass_of(q)` is evaluated at most once; with `stiffness_per_damping` (`gain_ratio`) both terms
-    share one eigendecomposition, else they share the Cholesky factor of M.
+    share one eigendecomposition. With every gain > 0 the terms are evaluated in the scaled
+    modes of `mass_modes` (lam = 1 / mu, P = G^1/2 Z = M Phi diag(lam)^-1/2), where they read
+    -P diag(lam (1 - exp(-T / lam)) / T) P^T v and P diag(min(1, lam w_max^2)) P^T e; with a
+    zero gain both terms share the Cholesky factor of M.
     """
     if period_s is None and max_frequency_rad_s is None:
         return -damping * v, stiffness * e
+    damping = np.asarray(damping, dtype=float)
+    stiffness = np.asarray(stiffness, dtype=float)
     mass = mass_of(q)
+    if not (damping.min() > 0.0 and stiffness.min() > 0.0):
+        return _factored_terms(mass, damping, v, stiffness, e, period_s, max_frequency_rad_s,
+                               stiffness_per_damping)
+    if period_s is None:
+        damping_torque = -damping * v
+    else:
+        lam, p = _scaled_modes(mass, damping)
+        damping_torque = p @ (np.expm1(-period_s / lam) * (lam / period_s) * (p.T @ v))
+    if max_frequency_rad_s is None:
+        return damping_torque, stiffness * e
+    w2_max = max_frequency_rad_s ** 2
+    if period_s is not None and stiffness_per_damping is not None:
+        return damping_torque, p @ (np.minimum(lam * w2_max, stiffness_per_damping) * (p.T @ e))
+    lam, p = _scaled_modes(mass, stiffness)
+    return damping_torque, p @ (np.minimum(lam * w2_max, 1.0) * (p.T @ e))
+
+
+def _factored_terms(mass, damping, v, stiffness, e, period_s, max_frequency_rad_s,
+                    stiffness_per_damping) -> tuple:
+    """`modal_terms` through the Cholesky factor of M, for gains with a zero."""
     factor = mass_factor(mass)
     d_modes = mass_modes(mass, damping, factor) if period_s is not None else None
     if period_s is None:
