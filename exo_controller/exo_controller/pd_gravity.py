@@ -16,7 +16,7 @@ from typing import Optional
 import numpy as np
 
 from .errors import ControllerInputError
-from .safety import gain_ratio, modal_terms
+from .safety import ModalTerms, gain_ratio
 
 __all__ = ['PdGravity', 'joint_gains']
 
@@ -46,6 +46,8 @@ class PdGravity:
         self.kd = joint_gains(kd, robot.nq, 'kd')
         self.velocity_error = bool(velocity_error)
         self._kp_per_kd = gain_ratio(self.kp, self.kd)
+        self._terms = ModalTerms(self.kd, self.kp, sample_period_s, max_frequency_rad_s,
+                                 self._kp_per_kd)
 
     def step(self, t: float, q, v, q_d, v_d=None, a_d: Optional[np.ndarray] = None) -> np.ndarray:
         """Joint torque (n,) [N m]; `a_d` is accepted for a common signature and unused."""
@@ -53,7 +55,5 @@ class PdGravity:
         v = np.asarray(v, dtype=float)
         e_dot = v - np.asarray(v_d, dtype=float) if (self.velocity_error and v_d is not None) else v
         e = np.asarray(q_d, dtype=float) - q
-        damping, spring = modal_terms(self.robot.mass_matrix, q, self.kd, e_dot, self.kp, e,
-                                      self.sample_period_s, self.max_frequency_rad_s,
-                                      self._kp_per_kd)
+        damping, spring = self._terms(self.robot.mass_matrix, q, e_dot, e)
         return spring + damping + self.robot.gravity_torque(q)

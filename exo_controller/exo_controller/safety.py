@@ -21,7 +21,8 @@ from scipy.linalg import lapack
 from .errors import ControllerInputError
 
 __all__ = ['HoldLaw', 'clamp_effort', 'clamp_position', 'clamp_velocity', 'check_vector',
-           'sampled_damping', 'capped_stiffness', 'mass_factor', 'mass_modes', 'gain_ratio']
+           'sampled_damping', 'capped_stiffness', 'mass_factor', 'mass_modes', 'gain_ratio',
+           'ModalTerms', 'modal_terms']
 
 
 def check_vector(values, n: int, field: str) -> np.ndarray:
@@ -57,14 +58,14 @@ class HoldLaw:
         self.sample_period_s = sample_period_s
         self.max_frequency_rad_s = max_frequency_rad_s
         self._kp_per_kd = gain_ratio(self.kp, self.kd)
+        self._terms = ModalTerms(self.kd, self.kp, sample_period_s, max_frequency_rad_s,
+                                 self._kp_per_kd)
 
     def step(self, t: float, q, v, q_hold) -> np.ndarray:
         q = np.asarray(q, dtype=float)
         v = np.asarray(v, dtype=float)
         e = np.asarray(q_hold, dtype=float) - q
-        damping, spring = modal_terms(self.robot.mass_matrix, q, self.kd, v, self.kp, e,
-                                      self.sample_period_s, self.max_frequency_rad_s,
-                                      self._kp_per_kd)
+        damping, spring = self._terms(self.robot.mass_matrix, q, v, e)
         return self.robot.gravity_torque(q) + spring + damping
 
 
@@ -138,7 +139,12 @@ def _scaled_modes(mass, gains) -> tuple:
     """(lam, G^1/2 Z) with G^-1/2 M G^-1/2 = Z diag(lam) Z^T, for gains > 0 (see `mass_modes`)."""
     root = np.sqrt(gains)
     root_col = root[:, None]
-    scaled = mass / (root * root_col)
+    return _scaled_eigh(mass, root_col, 1.0 / (root * root_col))
+
+
+def _scaled_eigh(mass, root_col, inv_scale) -> tuple:
+    """(lam, G^1/2 Z) from the eigendecomposition of M * inv_scale = G^-1/2 M G^-1/2."""
+    scaled = mass * inv_scale
     if not np.isfinite(scaled).all():
         raise np.linalg.LinAlgError('Matrix is not finite')
     lam, z, info = lapack.dsyev(scaled, lower=1)
@@ -149,10 +155,59 @@ def _scaled_modes(mass, gains) -> tuple:
     return lam, root_col * z
 
 
+class ModalTerms:
+    """`modal_terms` for fixed gains, period and frequency cap: what depends on the gains only
+    (positivity, G^1/2, the scaling of M, the shared modes of K = s C) is computed once."""
+
+    def __init__(self, damping, stiffness, period_s=None, max_frequency_rad_s=None,
+                 stiffness_per_damping=None) -> None:
+        self.damping = np.asarray(damping, dtype=float)
+        self.stiffness = np.asarray(stiffness, dtype=float)
+        self.period_s = period_s
+        self.max_frequency_rad_s = max_frequency_rad_s
+        self.stiffness_per_damping = stiffness_per_damping
+        self._shared = period_s is not None and stiffness_per_damping is not None
+        self._scaled = bool(self.damping.size and self.damping.min() > 0.0
+                            and self.stiffness.min() > 0.0)
+        if self._scaled:
+            self._d_col, self._d_inv = self._scaling(self.damping)
+            self._k_col, self._k_inv = self._scaling(self.stiffness)
+        if max_frequency_rad_s is not None:
+            self._w2_max = max_frequency_rad_s ** 2
+
+    @staticmethod
+    def _scaling(gains) -> tuple:
+        root = np.sqrt(gains)
+        return root[:, None], 1.0 / np.multiply.outer(root, root)
+
+    def __call__(self, mass_of, q, v, e) -> tuple:
+        """(damping torque, spring torque) at q for the damped velocity v and the error e."""
+        period_s = self.period_s
+        if period_s is None and self.max_frequency_rad_s is None:
+            return -self.damping * v, self.stiffness * e
+        mass = mass_of(q)
+        if not self._scaled:
+            return _factored_terms(mass, self.damping, v, self.stiffness, e, period_s,
+                                   self.max_frequency_rad_s, self.stiffness_per_damping)
+        if period_s is None:
+            damping_torque = -self.damping * v
+        else:
+            lam, p = _scaled_eigh(mass, self._d_col, self._d_inv)
+            damping_torque = p @ (np.expm1(-period_s / lam) * (lam / period_s) * (p.T @ v))
+        if self.max_frequency_rad_s is None:
+            return damping_torque, self.stiffness * e
+        if self._shared:
+            return damping_torque, p @ (np.minimum(lam * self._w2_max, self.stiffness_per_damping)
+                                        * (p.T @ e))
+        lam, p = _scaled_eigh(mass, self._k_col, self._k_inv)
+        return damping_torque, p @ (np.minimum(lam * self._w2_max, 1.0) * (p.T @ e))
+
+
 def modal_terms(mass_of, q, damping, v, stiffness, e, period_s=None,
                 max_frequency_rad_s=None, stiffness_per_damping=None) -> tuple:
     """(damping torque, spring torque) of a joint PD law, sampled (`sampled_damping`) and capped
-    (`capped_stiffness`) when `period_s` / `max_frequency_rad_s` are given.
+    (`capped_stiffness`) when `period_s` / `max_frequency_rad_s` are given (`ModalTerms` keeps
+    the gains' part between calls).
 
     `mass_of(q)` is evaluated at most once; with `stiffness_per_damping` (`gain_ratio`) both terms
     share one eigendecomposition. With every gain > 0 the terms are evaluated in the scaled
@@ -160,26 +215,8 @@ def modal_terms(mass_of, q, damping, v, stiffness, e, period_s=None,
     -P diag(lam (1 - exp(-T / lam)) / T) P^T v and P diag(min(1, lam w_max^2)) P^T e; with a
     zero gain both terms share the Cholesky factor of M.
     """
-    if period_s is None and max_frequency_rad_s is None:
-        return -damping * v, stiffness * e
-    damping = np.asarray(damping, dtype=float)
-    stiffness = np.asarray(stiffness, dtype=float)
-    mass = mass_of(q)
-    if not (damping.min() > 0.0 and stiffness.min() > 0.0):
-        return _factored_terms(mass, damping, v, stiffness, e, period_s, max_frequency_rad_s,
-                               stiffness_per_damping)
-    if period_s is None:
-        damping_torque = -damping * v
-    else:
-        lam, p = _scaled_modes(mass, damping)
-        damping_torque = p @ (np.expm1(-period_s / lam) * (lam / period_s) * (p.T @ v))
-    if max_frequency_rad_s is None:
-        return damping_torque, stiffness * e
-    w2_max = max_frequency_rad_s ** 2
-    if period_s is not None and stiffness_per_damping is not None:
-        return damping_torque, p @ (np.minimum(lam * w2_max, stiffness_per_damping) * (p.T @ e))
-    lam, p = _scaled_modes(mass, stiffness)
-    return damping_torque, p @ (np.minimum(lam * w2_max, 1.0) * (p.T @ e))
+    return ModalTerms(damping, stiffness, period_s, max_frequency_rad_s,
+                      stiffness_per_damping)(mass_of, q, v, e)
 
 
 def _factored_terms(mass, damping, v, stiffness, e, period_s, max_frequency_rad_s,

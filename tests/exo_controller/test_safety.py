@@ -5,8 +5,9 @@ import pytest
 from scipy.linalg import expm
 
 from exo_description import load_robot
-from exo_controller.safety import (HoldLaw, capped_stiffness, mass_modes, modal_terms,
-                                   sampled_damping)
+from exo_controller.pd_gravity import PdGravity
+from exo_controller.safety import (HoldLaw, ModalTerms, capped_stiffness, mass_modes,
+                                   modal_terms, sampled_damping)
 
 
 # --- oracle: safety.py before the scaled eigenproblem (mass_factor, mass_modes, modal_terms,
@@ -107,13 +108,15 @@ def test_robot_mass_matrices_match_to_1e_12(name):
     kd = np.array([6.0, 6.0, 3.0, 3.0])
     postures = [rng.uniform(-np.pi, np.pi, n) for _ in range(600)]
     postures += [np.array([0.0, np.pi / 2 + d, 0.0, 0.5]) for d in (0.0, 1e-3, 1e-6)]
+    gain_sets = ((10.0 * kd, 10.0), (np.array([60.0, 45.0, 30.0, 12.0]), None))
+    kept = [ModalTerms(kd, kp, 0.04, 12.5, ratio) for kp, ratio in gain_sets]
     for q in postures:
         v, e = rng.normal(size=n), 0.1 * rng.normal(size=n)
-        for kp, ratio in ((10.0 * kd, 10.0), (np.array([60.0, 45.0, 30.0, 12.0]), None)):
+        for (kp, ratio), terms in zip(gain_sets, kept):
             args = (kd, v, kp, e, 0.04, 12.5, ratio)
-            new = modal_terms(robot.mass_matrix, q, *args)
             old = old_modal_terms(robot.mass_matrix, q, *args)
-            assert_terms_match(new, old, kd, v, kp, e, 1e-12)
+            assert_terms_match(modal_terms(robot.mass_matrix, q, *args), old, kd, v, kp, e, 1e-12)
+            assert_terms_match(terms(robot.mass_matrix, q, v, e), old, kd, v, kp, e, 1e-12)
 
 
 def test_repeated_eigenvalues_give_the_same_torques():
@@ -168,8 +171,9 @@ def test_public_mass_modes_sampled_damping_and_capped_stiffness_match():
         assert np.all(np.abs(mu - old_mu) <= tol * np.max(gains) / np.linalg.eigvalsh(mass)[0])
         np.testing.assert_allclose(m_phi.T @ np.linalg.solve(mass, m_phi), np.eye(n),
                                    atol=tol)
-        np.testing.assert_allclose(np.linalg.solve(mass, m_phi).T @ (gains[:, None] * np.linalg.solve(mass, m_phi)),
-                                   np.diag(mu), atol=tol * np.max(np.abs(mu)))
+        phi = np.linalg.solve(mass, m_phi)
+        np.testing.assert_allclose(phi.T @ (gains[:, None] * phi), np.diag(mu),
+                                   atol=tol * np.max(np.abs(mu)))
 
 
 # --- against closed forms ------------------------------------------------------------------------
@@ -206,7 +210,7 @@ def test_sampled_damping_decays_every_mode_as_the_continuous_law_would():
                                    * np.linalg.cond(mass))
 
 
-# --- bad input -------------------------------------------------------------------------------------
+# --- bad input -----------------------------------------------------------------------------
 
 BAD_MASSES = {
     'indefinite': np.diag([1.0, -1.0, 1.0, 1.0]),
@@ -250,3 +254,17 @@ def test_hold_law_uses_the_modal_terms():
                                       0.04, 12.5, 10.0)
     np.testing.assert_allclose(law.step(0.0, q, v, q + 0.1),
                                robot.gravity_torque(q) + spring + damping, rtol=1e-12, atol=1e-12)
+
+
+def test_pd_gravity_uses_the_modal_terms():
+    robot = load_robot('cable4')
+    kp, kd = np.array([50.0, 50.0, 5.0, 10.0]), np.array([4.0, 4.0, 0.4, 0.8])
+    for kd_law in (kd, np.array([4.0, 3.0, 0.4, 0.8])):
+        law = PdGravity(robot, kp, kd_law, sample_period_s=0.04, max_frequency_rad_s=12.5)
+        q = np.array([0.2, -0.4, 0.3, 0.9])
+        v, v_d = np.array([0.3, -0.2, 0.1, 0.5]), np.array([0.1, 0.0, 0.0, 0.2])
+        damping, spring = old_modal_terms(robot.mass_matrix, q, kd_law, v - v_d, kp,
+                                          np.full(4, 0.05), 0.04, 12.5, law._kp_per_kd)
+        np.testing.assert_allclose(law.step(0.0, q, v, q + 0.05, v_d),
+                                   robot.gravity_torque(q) + spring + damping,
+                                   rtol=1e-12, atol=1e-12)
