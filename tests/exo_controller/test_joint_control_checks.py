@@ -64,3 +64,9 @@ def test_lazy_status_values_keep_their_cycles_figures():
     assert st1[0].values['prediction_s'] != st2[0].values['prediction_s']
     assert dict(st1[0].values)['mode'] == 'track'
     assert st1[0].message == 'tracking with computed_torque'
+
+
+def test_check_vector_accepts_values_whose_sum_overflows_and_names_a_nan_beside_them():
+    assert check_vector([1e308, 1e308, -1e308, 0.0], 4, 'q').tolist() == [1e308, 1e308, -1e308, 0.0]
+    with pytest.raises(ControllerInputError, match=r'q\[2\]=nan is not finite'):
+        check_vector([1e308, 1e308, np.nan, 0.0], 4, 'q')

@@ -99,3 +99,20 @@ def test_fast_decode_equals_rosbags_plus_conversion_or_defers_to_it():
                 assert a.dtype == b.dtype and a.flags.writeable
                 np.testing.assert_array_equal(a, b)
     assert fast > 1500
+
+
+def test_values_whose_sum_overflows_are_packed_and_read_like_any_finite_values():
+    """The finiteness tests work on the sum; huge finite values (a sum of inf) take the
+    per-entry test and are accepted, a NaN beside them is still rejected."""
+    from exo_msgs_py.bag.types import joint_state_arrays_from_cdr
+    names = ('a', 'b', 'c')
+    big = [1e308, 1e308, -5e-324]
+    data = joint_state_cdr(names, big, [-1e308, -1e308, 0.0], None, stamp_ns=7)
+    assert data == _rosbags_cdr(names, big, [-1e308, -1e308, 0.0], None, 7, '')
+    got = joint_state_arrays_from_cdr(data, names)
+    ref = _full_path(data, names)
+    assert got is None or got.position.tolist() == ref.position.tolist()
+    assert ref.position.tolist() == big
+    with pytest.raises(MessageError) as err:
+        joint_state_cdr(names, [1e308, 1e308, float('nan')])
+    assert err.value.field == 'position[2]'

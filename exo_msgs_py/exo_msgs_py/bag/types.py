@@ -4,6 +4,7 @@ from __future__ import annotations
 import functools
 import importlib
 import struct
+from math import isfinite
 from typing import Optional, Sequence
 
 import numpy as np
@@ -68,7 +69,7 @@ def joint_state_cdr(names: Sequence[str], position=None, velocity=None, effort=N
             out += _ZERO_COUNT
             continue
         arr = np.asarray(values, dtype=float)
-        if arr.shape != (n,) or not np.isfinite(arr).all():
+        if arr.shape != (n,) or not isfinite(sum(arr.tolist())):     # an overflowing sum too
             arr = check_vector(values, n, name)        # raises its MessageError
         out += _COUNT.pack(n)
         if n and (len(out) - 4) % 8:
@@ -114,7 +115,7 @@ def joint_state_arrays_from_cdr(data: bytes, expected_names: Sequence[str]
             pos += 8 * n
         if fields[0] is None or not 0 <= len(data) - pos <= 3:
             return None
-        if not all(np.isfinite(f).all() for f in fields if f is not None):
+        if not all(isfinite(sum(f.tolist())) for f in fields if f is not None):   # else full path
             return None
     except (struct.error, ValueError, MessageError, IndexError):
         return None
