@@ -280,6 +280,18 @@ def min_sum_2d_lists(t_p: list, n0: list, n1: list, t_min: list, t_max: list,
 
 
 
+def _most_violated(t: list, t_min: list, t_max: list, tol: float) -> tuple:
+    """(violation, cable, -1 below / +1 above) of the bound T violates most by more than
+    `tol`; (tol, -1, 0.0) when none is."""
+    worst, r, sign = tol, -1, 0.0
+    for k, (tk, lo, hi) in enumerate(zip(t, t_min, t_max)):
+        if tk < lo - worst:
+            worst, r, sign = lo - tk, k, -1.0
+        elif tk > hi + worst:
+            worst, r, sign = tk - hi, k, 1.0
+    return worst, r, sign
+
+
 _SIMPLEX_STEPS = 24    # dual simplex pivots before min_sum_2d_simplex hands over to the walk
 _NO_TIE = 10.0         # the optimum's objective rise margin over the tie gap (rounding room)
 
@@ -303,7 +315,6 @@ def min_sum_2d_simplex(t_p: list, n0: list, n1: list, t_min: list, t_max: list, 
     On an empty polygon a list `certificate` receives the proving bounds as
     `min_norm_2d_dual`'s.
     """
-    m = len(t_p)
     c0, c1 = sum(n0), sum(n1)
     i, j = start
     for _ in range(_SIMPLEX_STEPS):
@@ -321,13 +332,7 @@ def min_sum_2d_simplex(t_p: list, n0: list, n1: list, t_min: list, t_max: list, 
         a0 = (h_i * aj1 - h_j * ai1) * inv
         a1 = (ai0 * h_j - aj0 * h_i) * inv
         t = [x + y * a0 + z * a1 for x, y, z in zip(t_p, n0, n1)]
-        worst, r, r_sign = tol, -1, 0.0
-        for k in range(m):
-            tk = t[k]
-            if tk < t_min[k] - worst:
-                worst, r, r_sign = t_min[k] - tk, k, -1.0
-            elif tk > t_max[k] + worst:
-                worst, r, r_sign = tk - t_max[k], k, 1.0
+        worst, r, r_sign = _most_violated(t, t_min, t_max, tol)
         if r < 0:
             # rise of the total along line i (away from j) per metre of T, times a lower
             # bound on the length of the edge (no other bound within its slack: |n_k| <= 1)
@@ -377,18 +382,11 @@ def min_norm_2d_dual(t_p: list, n0: list, n1: list, t_min: list, t_max: list,
     a0 = -sum(map(mul, n0, t_p))
     a1 = -sum(map(mul, n1, t_p))
     t_u = [t + x * a0 + y * a1 for t, x, y in zip(t_p, n0, n1)]
-    m = len(t_u)
     d0 = d1 = 0.0                        # a - a_u
     active = []                          # [cable, outward normal g0, g1, multiplier, upper?]
     t = t_u
     for _ in range(_DUAL_STEPS):
-        worst, r, sign = tol, -1, 0.0
-        for k in range(m):
-            tk = t[k]
-            if tk < t_min[k] - worst:
-                worst, r, sign = t_min[k] - tk, k, -1.0
-            elif tk > t_max[k] + worst:
-                worst, r, sign = tk - t_max[k], k, 1.0
+        worst, r, sign = _most_violated(t, t_min, t_max, tol)
         if r < 0:
             return t
         g0, g1 = sign * n0[r], sign * n1[r]

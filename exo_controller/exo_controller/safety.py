@@ -140,9 +140,13 @@ def mass_modes(mass, gains, factor=None) -> tuple:
 
 def _scaled_modes(mass, gains) -> tuple:
     """(lam, G^1/2 Z) with G^-1/2 M G^-1/2 = Z diag(lam) Z^T, for gains > 0 (see `mass_modes`)."""
+    return _scaled_eigh(mass, *_gain_scaling(gains))
+
+
+def _gain_scaling(gains) -> tuple:
+    """(G^1/2 as a column, 1 / (g_i g_j)^1/2): the gains' part of the scaled modes."""
     root = np.sqrt(gains)
-    root_col = root[:, None]
-    return _scaled_eigh(mass, root_col, 1.0 / (root * root_col))
+    return root[:, None], 1.0 / np.multiply.outer(root, root)
 
 
 def _scaled_eigh(mass, root_col, inv_scale) -> tuple:
@@ -173,15 +177,10 @@ class ModalTerms:
         self._scaled = bool(self.damping.size and self.damping.min() > 0.0
                             and self.stiffness.min() > 0.0)
         if self._scaled:
-            self._d_col, self._d_inv = self._scaling(self.damping)
-            self._k_col, self._k_inv = self._scaling(self.stiffness)
+            self._d_col, self._d_inv = _gain_scaling(self.damping)
+            self._k_col, self._k_inv = _gain_scaling(self.stiffness)
         if max_frequency_rad_s is not None:
             self._w2_max = max_frequency_rad_s ** 2
-
-    @staticmethod
-    def _scaling(gains) -> tuple:
-        root = np.sqrt(gains)
-        return root[:, None], 1.0 / np.multiply.outer(root, root)
 
     def __call__(self, mass_of, q, v, e) -> tuple:
         """(damping torque, spring torque) at q for the damped velocity v and the error e."""

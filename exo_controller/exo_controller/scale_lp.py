@@ -32,9 +32,8 @@ from itertools import combinations
 from typing import Optional
 
 import numpy as np
-from scipy.linalg import lapack
 
-from .feasibility import _RANK_RTOL, Svd2D
+from .feasibility import Svd2D, svd_2d
 from .polygon_qp import feasible_tol
 
 __all__ = ['ScaleLP2D', 'ScaleSolution', 'max_scale_2d']
@@ -92,12 +91,11 @@ class ScaleLP2D:
         n, m = jacobian.shape
         if m != n + 2 or n == 0 or m != self._mid.shape[0]:
             return None
-        if svd is not None and svd.jacobian is jacobian:
-            u, sv, vt = svd.u, svd.sv, svd.vt
-        else:
-            u, sv, vt, info = lapack.dgesdd(jacobian, full_matrices=1)
-            if info != 0 or not sv[-1] > _RANK_RTOL * max(sv[0], 1e-300):
+        if svd is None or svd.jacobian is not jacobian:
+            svd = svd_2d(jacobian)
+            if svd is None:
                 return None
+        u, sv, vt = svd.u, svd.sv, svd.vt
         head = vt[:n]
         np.matmul((tau_pair @ u) / sv, head, out=self._box[1:])   # T_b, T_e; paper 002, Eq. 3
         d_mat = np.multiply.outer(vt[n], vt[n + 1])

@@ -49,7 +49,7 @@ from __future__ import annotations
 import enum
 import time
 from math import isfinite
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from operator import mul, sub
 from typing import Optional
 
@@ -61,9 +61,11 @@ from scipy.optimize import linprog
 
 from .errors import ControllerInputError
 from .feasibility import Svd2D, check_bounds, nullspace_split, nullspace_split_2d, svd_2d
+from .minimax_2d import min_max_norm_2d
 from .polygon_qp import (feasible_tol, min_norm_2d, min_norm_2d_dual, min_sum_2d,
                          min_sum_2d_simplex)
 from .safety import check_vector
+from .scale_lp import ScaleLP2D
 
 __all__ = ['AllocationMethod', 'AllocationResult', 'TensionSolver', 'TensionAllocator',
            'bounded_least_squares']
@@ -146,6 +148,9 @@ class TensionSolver:
         self._scale_lp = None                             # max_scale's LP workspace
         self._scale_dual = None                           # its last multipliers of A T - s e = b
         self._dual_lists = None                           # (those, as a list, their norm)
+        self._scale_exact = (ScaleLP2D(self.t_min, self.t_max, self._bound_tol)
+                             if self.exact_2d and n_cables == n_joints + 2 else False)
+        self._box_diameter = float(np.linalg.norm(self.t_max - self.t_min))   # Eq. 13's certificate
         self._deferring = False
         self._svd_kept = None                             # the last SVD a solve computed
 
@@ -281,12 +286,7 @@ class TensionSolver:
         separating direction w in torque space) for `surely_infeasible`. `svd`: as in
         `solve`."""
         jac, pair = self._check_scale(jacobian, tau_base, tau_extra)
-        exact = self.__dict__.get('_scale_exact')
-        if exact is None:
-            from .scale_lp import ScaleLP2D
-            exact = self._scale_exact = (
-                ScaleLP2D(self.t_min, self.t_max, self._bound_tol)
-                if self.exact_2d and self.n_cables == self.n_joints + 2 else False)
+        exact = self._scale_exact
         if exact:
             solution = exact.solve(jac, pair, svd)
             if solution is not None:              # else A is rank deficient: the general LP
@@ -518,18 +518,14 @@ class TensionSolver:
     def _safety_2d(self, offset, gain, critical, split):
         """Eq. 13 on a 2-D nullspace by `minimax_2d.min_max_norm_2d` (certified, independent
         of earlier calls); None when it does not certify an optimum (then Clarabel)."""
-        from .minimax_2d import min_max_norm_2d
         t_bar, n0, n1 = split
-        diameter = getattr(self, '_box_diameter', None)
-        if diameter is None:
-            diameter = self._box_diameter = float(np.linalg.norm(self.t_max - self.t_min))
         # per reaction k: b_k, then the columns of S_k, scaled by 1 / c_k
         rows = np.array([t_bar, n0, n1]) @ gain.transpose(0, 2, 1)
         rows[:, 0] += offset
         rows *= (1.0 / critical)[:, None, None]
         vectors = rows.tolist()
         found = min_max_norm_2d(vectors, t_bar, n0, n1, self._lo, self._hi, self._bound_tol,
-                                diameter)
+                                self._box_diameter)
         if found is None:
             return None
         m0, m1 = found
@@ -895,7 +891,6 @@ def _chol4(g: list, r: list) -> Optional[list]:
     y1 = (y1 - l21 * y2 - l31 * y3) / l11
     y0 = (y0 - l10 * y1 - l20 * y2 - l30 * y3) / l00
     return [y0, y1, y2, y3]
-
 
 
 _CHOL_UNROLLED = (None, _chol1, _chol2, _chol3, _chol4)
