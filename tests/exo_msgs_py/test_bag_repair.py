@@ -18,8 +18,8 @@ from pathlib import Path
 import pytest
 from bag_helpers import joint_state_bytes, read_seqs
 
-from exo_msgs_py.bag import (BagCorruptError, BagError, BagMetadataMissingError, BagWriter,
-                             bag_info, repair_bag)
+from exo_msgs_py.bag import (BagBeingWrittenError, BagCorruptError, BagError,
+                             BagMetadataMissingError, BagWriter, bag_info, repair_bag)
 from exo_msgs_py.errors import ExoError
 
 VENV_LIB = Path(sys.executable).parent.parent / 'lib' / 'exo_msgs_py'
@@ -35,7 +35,8 @@ def _write_bag(path: Path, storage: str, n: int, flush_every: int) -> list:
         if (k + 1) % flush_every == 0:
             w.flush()
             flushes.append((w.storage_file.stat().st_size, k + 1))
-    w._writer.abort()  # what a kill leaves: no summary, no metadata.yaml
+    w._writer.abort()  # what a kill leaves: no summary, no metadata.yaml,
+    w._lock.close()    # and the writer's lock dropped with its process
     return flushes
 
 
@@ -162,3 +163,35 @@ def test_repair_and_info_commands(tmp_path):
     assert out.returncode == 0, out.stderr
     assert 'Topic: /joint_states | Type: sensor_msgs/msg/JointState | Count: 30' in out.stdout
     assert 'Storage id:        sqlite3' in out.stdout
+
+
+@pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
+def test_repair_refuses_a_bag_while_its_writer_runs(tmp_path, storage):
+    """The writer holds its storage file's lock until it closes (another process: the
+    repair command), and a killed writer's lock goes with it."""
+    bag = tmp_path / 'live'
+    ctx = mp.get_context('fork')
+    rx, tx = ctx.Pipe(duplex=False)
+    proc = ctx.Process(target=_child_writer, args=(str(bag), storage, tx), daemon=True)
+    proc.start()
+    try:
+        assert rx.poll(20.0), 'the writer never flushed'
+        out = subprocess.run([str(VENV_LIB / 'bag_repair'), str(bag)],
+                             capture_output=True, text=True, timeout=60)
+        assert out.returncode == 1
+        assert 'is being written by a running recorder' in out.stderr, out.stderr
+        with pytest.raises(BagBeingWrittenError, match='stop the recorder'):
+            repair_bag(bag)
+        assert not (bag / 'metadata.yaml').exists()     # refused before touching the bag
+    finally:
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.join(5.0)
+    assert repair_bag(bag).message_count > 0
+    # a writer that closed released its lock as well
+    done = tmp_path / 'done'
+    with BagWriter(done, storage) as w:
+        conn = w.add_topic('/joint_states', 'sensor_msgs/msg/JointState')
+        w.write(conn, 10, joint_state_bytes(0, 0))
+        with pytest.raises(BagBeingWrittenError):
+            repair_bag(done)
+    assert repair_bag(done).message_count == 1

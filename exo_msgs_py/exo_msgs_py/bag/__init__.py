@@ -6,15 +6,16 @@ CDR, offered QoS and type hashes per topic). `writer`, `repair` and `info` need 
 `*_cli` are the executables bag_record, bag_play, bag_info, bag_repair. The offline replay
 through a controller, `bag_replay`, lives in the controller package, above this one.
 """
-from .errors import (BagCorruptError, BagError, BagExistsError, BagMetadataMissingError,
-                     BagNotFoundError, TopicNotFoundError, UnknownTypeError)
+from .errors import (BagBeingWrittenError, BagCorruptError, BagError, BagExistsError,
+                     BagMetadataMissingError, BagNotFoundError, TopicNotFoundError,
+                     UnknownTypeError)
 from .info import BagInfo, TopicInfo, bag_info, format_info, open_bag, read_messages
 from .repair import RepairReport, repair_bag
 from .writer import BagWriter
 
 __all__ = [
     'BagError', 'BagNotFoundError', 'BagExistsError', 'BagCorruptError',
-    'BagMetadataMissingError', 'TopicNotFoundError', 'UnknownTypeError',
+    'BagMetadataMissingError', 'TopicNotFoundError', 'UnknownTypeError', 'BagBeingWrittenError',
     'BagInfo', 'TopicInfo', 'bag_info', 'format_info', 'open_bag', 'read_messages',
     'RepairReport', 'repair_bag', 'BagWriter',
 ]

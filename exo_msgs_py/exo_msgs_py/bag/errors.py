@@ -4,7 +4,7 @@ from __future__ import annotations
 from ..errors import ExoError
 
 __all__ = ['BagError', 'BagNotFoundError', 'BagCorruptError', 'BagMetadataMissingError',
-           'TopicNotFoundError', 'UnknownTypeError', 'BagExistsError']
+           'TopicNotFoundError', 'UnknownTypeError', 'BagExistsError', 'BagBeingWrittenError']
 
 
 class BagError(ExoError):
@@ -21,6 +21,10 @@ class BagNotFoundError(BagError, FileNotFoundError):
 
 class BagExistsError(BagError, FileExistsError):
     """The output bag exists already; the tools never overwrite a bag."""
+
+
+class BagBeingWrittenError(BagError):
+    """A running writer (a recorder) still holds the bag's storage file (`lock`)."""
 
 
 class BagCorruptError(BagError, ValueError):

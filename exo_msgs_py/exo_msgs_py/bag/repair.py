@@ -30,6 +30,7 @@ from rosbags.rosbag2.storage_mcap import (DECOMPRESSORS, Channel, McapWriter, Pe
 from rosbags.rosbag2.storage_sqlite3 import Sqlite3Writer
 
 from .errors import BagCorruptError, BagError, BagNotFoundError
+from .lock import exclusive_access
 from .types import typestore
 from .writer import METADATA_VERSION, storage_plugin
 
@@ -82,11 +83,13 @@ def find_storage_file(path: Path | str) -> tuple:
 
 
 def repair_bag(path: Path | str) -> RepairReport:
-    """Make `path` (bag folder or storage file) a complete rosbag2 bag again."""
+    """Make `path` (bag folder or storage file) a complete rosbag2 bag again; refused
+    (`BagBeingWrittenError`) while a `BagWriter` still writes it."""
     folder, storage_file, storage = find_storage_file(path)
-    if storage == 'mcap':
-        return _repair_mcap(folder, storage_file)
-    return _repair_sqlite3(folder, storage_file)
+    with exclusive_access(storage_file):
+        if storage == 'mcap':
+            return _repair_mcap(folder, storage_file)
+        return _repair_sqlite3(folder, storage_file)
 
 
 def _digest(msgtype: str) -> str:

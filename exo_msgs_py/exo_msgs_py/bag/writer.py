@@ -19,6 +19,7 @@ from rosbags.interfaces import Connection, Qos
 from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
 
 from .errors import BagError, BagExistsError
+from .lock import hold_write_lock
 from .types import message_definition
 
 __all__ = ['BagWriter', 'STORAGES', 'storage_plugin', 'METADATA_VERSION']
@@ -63,6 +64,8 @@ class BagWriter:
             self._storage.conn.execute('PRAGMA synchronous=OFF')
         else:
             self._storage.bio.flush()
+        # held until close: `bag_repair` refuses a bag whose writer is running
+        self._lock = hold_write_lock(self.storage_file)
         self._pending_bytes = 0
         self._pending_since: Optional[float] = None
         self._closed = False
@@ -128,7 +131,10 @@ class BagWriter:
         if self._closed:
             return
         self._closed = True
-        self._writer.close()
+        try:
+            self._writer.close()
+        finally:
+            self._lock.close()
 
     def __enter__(self) -> 'BagWriter':
         return self
