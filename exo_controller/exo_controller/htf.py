@@ -112,6 +112,8 @@ class HtfSmoother:
         self._settled = True          # every joint at the end of its ramp
         self._last_demand: Optional[np.ndarray] = None
         self._prev_demand: Optional[np.ndarray] = None
+        self._last_list: Optional[list] = None      # the two as lists, or None: not kept
+        self._prev_list: Optional[list] = None
         self._output: Optional[np.ndarray] = None
 
     @property
@@ -133,6 +135,7 @@ class HtfSmoother:
         self._settled = True
         self._last_demand = None
         self._prev_demand = None
+        self._last_list = self._prev_list = None
         self._output = None
 
     def ramp_from(self, tau_from, joints=None) -> None:
@@ -152,14 +155,21 @@ class HtfSmoother:
         self._last_demand = (tau_from.copy() if self._last_demand is None
                              else np.where(mask, tau_from, self._last_demand))
         self._prev_demand = self._last_demand.copy()
+        self._last_list = self._prev_list = None
 
-    def _any_step(self, demand: np.ndarray) -> bool:
+    def _any_step(self, demand: list) -> bool:
         """Whether any joint's demand departs from the trend by more than the threshold; in
         plain floats, the same arithmetic as `step`'s vector form."""
-        last = self._last_demand.tolist()
-        trend = last if self._prev_demand is None else \
-            [2.0 * a - b for a, b in zip(last, self._prev_demand.tolist())]
-        return any(abs(d - t) > th for d, t, th in zip(demand.tolist(), trend, self._threshold))
+        last = self._last_list if self._last_list is not None else self._last_demand.tolist()
+        if self._prev_demand is None:
+            trend = last
+        else:
+            prev = self._prev_list if self._prev_list is not None else self._prev_demand.tolist()
+            trend = [2.0 * a - b for a, b in zip(last, prev)]
+        for d, t, th in zip(demand, trend, self._threshold):
+            if abs(d - t) > th:
+                return True
+        return False
 
     def step(self, demand) -> np.ndarray:
         """The torque to output this cycle for the demanded `demand` (n,) [N m]."""
@@ -169,12 +179,15 @@ class HtfSmoother:
             return demand.copy()
         if self._last_demand is None:
             self._last_demand = demand.copy()
+            self._last_list = self._prev_list = None
             self._output = demand.copy()
             return demand.copy()
-        if self._settled and not self._any_step(demand):    # no ramp running nor starting
+        demand_list = demand.tolist()
+        if self._settled and not self._any_step(demand_list):   # no ramp running nor starting
             out = demand.copy()
-            self._prev_demand = self._last_demand
+            self._prev_demand, self._prev_list = self._last_demand, self._last_list
             self._last_demand = self._output = out
+            self._last_list = demand_list
             return out.copy()
         last = len(self._fractions) - 1
         trend = self._last_demand if self._prev_demand is None else \
@@ -187,8 +200,9 @@ class HtfSmoother:
         self._k = np.minimum(self._k + 1, last)
         frac = self._fractions[self._k]
         out = np.where(self._k >= last, demand, self._start + frac * (demand - self._start))
-        self._prev_demand = self._last_demand
+        self._prev_demand, self._prev_list = self._last_demand, self._last_list
         self._last_demand = demand.copy()
+        self._last_list = demand_list
         self._output = out
         self._settled = bool((self._k >= last).all())
         return out.copy()

@@ -215,6 +215,13 @@ class _Values(MappingABC):
     def __init__(self, **items: Union[str, Callable[[], str]]) -> None:
         self._raw = items
 
+    @classmethod
+    def of(cls, raw: dict) -> '_Values':
+        """The values of `raw` (taken, not copied): one cycle's entries, built as a dict."""
+        values = object.__new__(cls)
+        values._raw = raw
+        return values
+
     def __setitem__(self, key: str, value: Union[str, Callable[[], str]]) -> None:
         self._raw[key] = value
 
@@ -238,10 +245,38 @@ class _Values(MappingABC):
 def _checked(values, n: int, field: str) -> np.ndarray:
     """`check_vector` (a finite float copy of shape (n,)) with its checks in plain floats for the
     valid input of every cycle; an invalid one gets `check_vector`'s own error."""
+    return _checked_list(values, n, field)[0]
+
+
+def _checked_list(values, n: int, field: str) -> tuple:
+    """`_checked`'s array and the same values as a list of floats. A finite sum means finite
+    entries; a non-finite one (NaN, inf or an overflow) takes the per-entry test."""
     arr = np.array(values, dtype=float)
-    if arr.shape == (n,) and all(map(math.isfinite, arr.tolist())):
-        return arr
-    return check_vector(arr, n, field)
+    if arr.shape == (n,):
+        values = arr.tolist()
+        if math.isfinite(sum(values)) or all(map(math.isfinite, values)):
+            return arr, values
+    arr = check_vector(arr, n, field)
+    return arr, arr.tolist()
+
+
+_new = object.__new__
+
+
+def _effort_command(names: tuple, effort: np.ndarray, mode: 'Mode') -> 'JointCommand':
+    """JointCommand(names, effort=effort, mode=mode) without the frozen dataclass's per-field
+    object.__setattr__ calls (the every-cycle output; the same object in every respect)."""
+    cmd = _new(JointCommand)
+    cmd.__dict__.update(names=names, effort=effort, position=None, velocity=None, mode=mode)
+    return cmd
+
+
+def _status(level: Level, message: str, values: Mapping) -> Status:
+    """Status(STATUS_NAME, level, message, values=values), built as `_effort_command` is."""
+    status = _new(Status)
+    status.__dict__.update(name=STATUS_NAME, level=level, message=message, hardware_id='',
+                           values=values)
+    return status
 
 
 def _robot_array(values, n: int, field_name: str) -> np.ndarray:
@@ -363,6 +398,8 @@ class JointControlLoop:
         self._vsd_any = bool(vsd_on.any())
         self.htf = HtfSmoother(n, int(params.htf_steps), params.htf_step_threshold_nm)
         self._effort_limit = np.asarray(robot.effort_limit, dtype=float).tolist()
+        self._effort_bounds = [(-lim, lim) for lim in self._effort_limit]
+        self._max_dt_s = 10.0 / params.rate_hz
         self._clamp_message: dict = {}
         self.predictor = None
         if params.delay_compensation and self.law is not Law.POSITION:
@@ -374,6 +411,8 @@ class JointControlLoop:
         # state
         self._q: Optional[np.ndarray] = None
         self._v: Optional[np.ndarray] = None
+        self._q_list: Optional[list] = None      # _q and _v as lists (the predictor's form)
+        self._v_list: Optional[list] = None
         self._state_s: float = -math.inf
         self._stamp_s: float = -math.inf
         self._observed_stamp_s: float = -math.inf
@@ -440,17 +479,19 @@ class JointControlLoop:
             if state.names is not None and tuple(state.names) != self.names:
                 raise ControllerInputError(f'state joint names {list(state.names)} are not '
                                            f'{list(self.names)}')
-            q = _checked(state.q, self.n, 'joint_states.position')
+            q, q_list = _checked_list(state.q, self.n, 'joint_states.position')
             if state.v is None:
                 if self.law is not Law.POSITION:
                     raise ControllerInputError('joint_states.velocity is empty; torque laws need it')
                 v = np.zeros(self.n)
+                v_list = v.tolist()
             else:
-                v = _checked(state.v, self.n, 'joint_states.velocity')
+                v, v_list = _checked_list(state.v, self.n, 'joint_states.velocity')
         except ControllerError as err:
             self._state_error = str(err)
             return
         self._q, self._v, self._state_s, self._state_error = q, v, float(state.received_s), None
+        self._q_list, self._v_list = q_list, v_list
         self._stamp_s = float(state.received_s if state.stamp_s is None else state.stamp_s)
 
     def set_reference(self, ref: Union[TrajectoryInput, GoalInput, RejectedInput]) -> None:
@@ -506,14 +547,17 @@ class JointControlLoop:
             self.set_state(state)
         if reference is not None:
             self.set_reference(reference)
-        dt = (1.0 / self.params.rate_hz if self._last_step_s is None
-              else min(max(now_s - self._last_step_s, 1e-6), 10.0 / self.params.rate_hz))
+        last_step = self._last_step_s
+        dt = (self.period_s if last_step is None
+              else min(max(now_s - last_step, 1e-6), self._max_dt_s))
         self._last_step_s = now_s
-        values = _Values(law=self._law_name)
+        # the status values in publishing order, those with a figure formatted when read
+        values = {'law': self._law_name}
         if self._q is None:
             msg = self._state_error or 'no joint state received yet'
             return None, [Status(STATUS_NAME, Level.ERROR, f'no valid joint state: {msg}; '
-                                 'publishing nothing', values=values)]
+                                 'publishing nothing', values=_Values.of(values))]
+        params = self.params
         problems = []
         level = Level.OK
         if self._notice is not None:
@@ -523,37 +567,39 @@ class JointControlLoop:
         state_fault = None
         if self._state_error is not None:
             state_fault = f'invalid joint state: {self._state_error}'
-        elif state_age > self.params.command_timeout_s:
+        elif state_age > params.command_timeout_s:
             state_fault = ('stale joint state: older than command_timeout '
-                           f'{self.params.command_timeout_s} s')
+                           f'{params.command_timeout_s} s')
         values['state_age_s'] = lambda: f'{state_age:.3f}'
         ref_fault = self._ref_error
-        if ref_fault is None and self._ref is not None and self.params.reference_timeout_s > 0.0:
+        if ref_fault is None and self._ref is not None and params.reference_timeout_s > 0.0:
             age = now_s - self._ref.received_s
-            if age > self.params.reference_timeout_s:
+            if age > params.reference_timeout_s:
                 ref_fault = ('stale reference: none received for reference_timeout '
-                             f'{self.params.reference_timeout_s} s')
+                             f'{params.reference_timeout_s} s')
                 self._ref, self._ref_error = None, ref_fault
         q = self._q
         v = self._v if state_fault is None else np.zeros(self.n)
         command_delay = self.command_delay_s
-        self.timing.add(now_s - self._stamp_s, command_delay)
+        stamp = self._stamp_s
+        self.timing.add(now_s - stamp, command_delay)
         delay_warning = self._delay_check(now_s, values)
         if self.predictor is not None and state_fault is None:
-            if now_s - self._stamp_s > self.params.max_prediction_s:
+            if now_s - stamp > params.max_prediction_s:
                 # e.g. this process was stopped: its torques did not act as the history says,
                 # so no extrapolation that far; the bridge holds the arm by its command deadline
                 return None, [Status(STATUS_NAME, Level.WARN,
-                                     f"joint state {1e3 * (now_s - self._stamp_s):.0f} ms old: beyond "
-                                     f'max_prediction {1e3 * self.params.max_prediction_s:.0f} '
-                                     'ms, no command until a fresh state', values=values)]
+                                     f"joint state {1e3 * (now_s - stamp):.0f} ms old: beyond "
+                                     f'max_prediction {1e3 * params.max_prediction_s:.0f} '
+                                     'ms, no command until a fresh state',
+                                     values=_Values.of(values))]
             # a command delay beyond max_prediction (a bridge that stalled) is predicted only
             # that far: refusing to command would leave no fresh delay to measure
-            if self._stamp_s != self._observed_stamp_s:
-                self.predictor.observe(q, v, self._stamp_s, command_delay)
-                self._observed_stamp_s = self._stamp_s
-            q, v, horizon = self.predictor.predict(q, v, self._stamp_s, now_s + command_delay,
-                                                   command_delay)
+            if stamp != self._observed_stamp_s:
+                self.predictor.observe(self._q_list, self._v_list, stamp, command_delay)
+                self._observed_stamp_s = stamp
+            q, v, horizon = self.predictor.predict(self._q_list, self._v_list, stamp,
+                                                   now_s + command_delay, command_delay)
             values['prediction_s'] = lambda: f'{horizon:.4f}'
         if delay_warning is not None:
             problems.append(delay_warning)
@@ -586,14 +632,15 @@ class JointControlLoop:
         else:
             cmd, extra_level = self._torque_command(now_s, dt, q, v, mode, target, entering,
                                                     state_fault is not None, problems, values)
-        level = max(level, extra_level)
+        if extra_level > level:
+            level = extra_level
         if cmd is not None:
             mode = cmd.mode
         values['mode'] = mode.value
         self._mode = mode
         self._was_state_fault = state_fault is not None
         message = '; '.join(problems) if problems else self._idle_message[mode]
-        return cmd, [Status(STATUS_NAME, level, message, values=values)]
+        return cmd, [_status(level, message, _Values.of(values))]
 
     def _target(self, now_s: float, q: np.ndarray):
         """The law's reference at `now_s`: (q_d, v_d, a_d) or a VSDH target point."""
@@ -653,22 +700,34 @@ class JointControlLoop:
                 self.tracker.reset()
             self._tracked_ref = self._ref
             tau = self.tracker.step(now_s, q, v, *target)
-        if not all(map(math.isfinite, tau.tolist())):
+        tau_list = tau.tolist()
+        if not (math.isfinite(sum(tau_list)) or all(map(math.isfinite, tau_list))):
             problems.append('law produced a non-finite torque: holding')
             self._ref, self._ref_error = None, 'law produced a non-finite torque'
             self._q_hold = q.copy()
             tau = self.hold_law.step(now_s, q, v, self._q_hold)
             mode, level, entering = Mode.HOLD, Level.ERROR, True
+            tau_list = tau.tolist()
         if mode is Mode.TRACK and self._vsd_any:
             if entering:
                 self.vsd.reset(q, v, tau if self._last_output is None else self._last_output)
             tau = self.vsd.step(tau, q, v, dt)
-        # clamp_effort's test in plain floats for the every-cycle case of no joint at a limit
-        if any(t > lim or t < -lim for t, lim in zip(tau.tolist(), self._effort_limit)):
-            tau, clamped = clamp_effort(tau, self.robot.effort_limit)
+            tau_list = tau.tolist()
+        # safety.clamp_effort, min(max(tau, -limit), limit), in plain floats with numpy's
+        # comparisons (a NaN passes through, as there)
+        clamped_list = []
+        for t, (lo, hi) in zip(tau_list, self._effort_bounds):
+            if not t >= lo:
+                t_c = t if t != t else lo
+            else:
+                t_c = t
+            clamped_list.append(hi if t_c > hi else t_c)
+        if clamped_list != tau_list:
+            tau = np.array(clamped_list)
             self._clamped = True
-            level = max(level, Level.WARN)
-            key = tuple(clamped.tolist())
+            if level < Level.WARN:
+                level = Level.WARN
+            key = tuple([c != t for c, t in zip(clamped_list, tau_list)])
             message = self._clamp_message.get(key)
             if message is None:     # one per set of clamped joints (a clamp lasts many cycles)
                 message = self._clamp_message[key] = (
@@ -682,7 +741,7 @@ class JointControlLoop:
         if self.predictor is not None:
             self.predictor.record(now_s, out)
         values['max_abs_effort_nm'] = lambda: f'{float(np.abs(out).max()):.3f}'
-        return JointCommand(self.names, effort=out, mode=mode), level
+        return _effort_command(self.names, out, mode), level
 
     def _delay_check(self, now_s: float, values: dict) -> Optional[str]:
         """Loop-delay figures every half second; a warning while the unpredicted part of the

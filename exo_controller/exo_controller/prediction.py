@@ -87,9 +87,12 @@ class StatePredictor:
         self._terms_key = None
 
     def observe(self, q, v, stamp_s: float, command_delay_s: float) -> None:
-        """A new measurement: update the acceleration bias from the previous one's prediction."""
-        v_list = np.asarray(v, dtype=float).tolist()
-        last, self._last = self._last, (np.asarray(q, dtype=float).tolist(), v_list,
+        """A new measurement: update the acceleration bias from the previous one's prediction.
+
+        q, v: arrays, or lists of floats (taken as they are, the joint controller's form)."""
+        v_list = list(v) if type(v) is list else np.asarray(v, dtype=float).tolist()
+        last, self._last = self._last, (list(q) if type(q) is list else
+                                        np.asarray(q, dtype=float).tolist(), v_list,
                                         float(stamp_s))
         if last is None or not self._tau:
             return
@@ -125,12 +128,12 @@ class StatePredictor:
         return q, v, horizon
 
     def _model_terms(self, q: list, v: list) -> tuple:
-        """(M(q)^-1, -M(q)^-1 h(q, v) with h = C(q, v) v + g(q), diag(M(q)^-1)) at one state,
-        the last two as lists; the newest measured state's are kept, since the next cycle's
-        `observe` starts from the state this cycle's `predict` started from."""
-        key = (tuple(q), tuple(v))
-        if self._terms_key != key:
-            self._terms_key, self._terms = key, self._evaluate(q, v)
+        """(M(q)^-1, -M(q)^-1 h(q, v) with h = C(q, v) v + g(q), diag(M(q)^-1), {id(tau): (tau,
+        M^-1 tau)}) at one state, the middle two as lists; the newest measured state's are kept
+        with the products M^-1 tau computed on them, since the next cycle's `observe` starts
+        from the state this cycle's `predict` started from, with mostly the same commands."""
+        if self._terms_key != (q, v):
+            self._terms_key, self._terms = (list(q), list(v)), self._evaluate(q, v) + ({},)
         return self._terms
 
     def _evaluate(self, q: list, v: list) -> tuple:
@@ -157,8 +160,8 @@ class StatePredictor:
         """
         n_steps = max(1, int(math.ceil(horizon / self.step_s - 1e-9)))
         h = horizon / n_steps
-        q_list = list(q) if isinstance(q, list) else np.asarray(q, dtype=float).tolist()
-        v_list = list(v) if isinstance(v, list) else np.asarray(v, dtype=float).tolist()
+        q_list = list(q) if type(q) is list else np.asarray(q, dtype=float).tolist()
+        v_list = list(v) if type(v) is list else np.asarray(v, dtype=float).tolist()
         sent, taus = self._sent, self._tau
         # torque acting at each substep's middle: the last one sent command_delay_s before it
         t_act = t + 0.5 * h - command_delay_s
@@ -171,28 +174,36 @@ class StatePredictor:
                 i += 1
             index.append(i)
         friction, lower, upper = self._friction, self._lower, self._upper
+        viscous, coulomb = self._viscous, self._coulomb
         bias_list = None if bias is None else np.asarray(bias, dtype=float).tolist()
         segment = self.MODEL_SUBSTEPS
         for k0 in range(0, n_steps, segment):
             steps = index[k0:k0 + segment]
-            minv, free, minv_diag = (self._model_terms(q_list, v_list) if k0 == 0
-                                     else self._evaluate(q_list, v_list))
+            if k0 == 0:
+                minv, free, minv_diag, products = self._model_terms(q_list, v_list)
+            else:
+                (minv, free, minv_diag), products = self._evaluate(q_list, v_list), {}
             if bias_list is not None:
                 free = [f + b for f, b in zip(free, bias_list)]
             # each command's acceleration M^-1 tau + (-M^-1 h + bias) (M^-1 symmetric), then
-            # per substep
+            # per substep; M^-1 tau kept by the tau array it was computed from
             acc_of = {}
             for j in steps:
                 if j not in acc_of:
-                    acc_of[j] = [a + f for a, f in zip(minv.dot(taus[j]).tolist(), free)]
-            rows = [acc_of[j] for j in steps]
-            for i, (q_i, v_i) in enumerate(zip(q_list, v_list)):
-                lo, hi = lower[i], upper[i]
-                if friction:    # viscous (implicit) and sticking Coulomb friction, as the arm has
-                    visc = 1.0 / (1.0 + h * self._viscous[i] * minv_diag[i])
-                    dv = h * self._coulomb[i] * minv_diag[i]
-                    for row in rows:
-                        v_i = (v_i + h * row[i]) * visc
+                    tau = taus[j]
+                    product = products.get(id(tau))
+                    if product is None or product[0] is not tau:
+                        product = products[id(tau)] = (tau, minv.dot(tau).tolist())
+                    acc_of[j] = [a + f for a, f in zip(product[1], free)]
+            # per joint, its substep accelerations
+            columns = zip(*[acc_of[j] for j in steps])
+            if friction:    # viscous (implicit) and sticking Coulomb friction, as the arm has
+                for i, accs in enumerate(columns):
+                    q_i, v_i, lo, hi, d = q_list[i], v_list[i], lower[i], upper[i], minv_diag[i]
+                    visc = 1.0 / (1.0 + h * viscous[i] * d)
+                    dv = h * coulomb[i] * d
+                    for a in accs:
+                        v_i = (v_i + h * a) * visc
                         if v_i > dv:
                             v_i = v_i - dv
                         elif v_i < -dv:
@@ -204,13 +215,16 @@ class StatePredictor:
                             q_i, v_i = lo, (v_i if v_i > 0.0 else 0.0)
                         elif q_i > hi:
                             q_i, v_i = hi, (v_i if v_i < 0.0 else 0.0)
-                else:
-                    for row in rows:
-                        v_i = v_i + h * row[i]
+                    q_list[i], v_list[i] = q_i, v_i
+            else:
+                for i, accs in enumerate(columns):
+                    q_i, v_i, lo, hi = q_list[i], v_list[i], lower[i], upper[i]
+                    for a in accs:
+                        v_i = v_i + h * a
                         q_i = q_i + h * v_i
                         if q_i < lo:
                             q_i, v_i = lo, (v_i if v_i > 0.0 else 0.0)
                         elif q_i > hi:
                             q_i, v_i = hi, (v_i if v_i < 0.0 else 0.0)
-                q_list[i], v_list[i] = q_i, v_i
+                    q_list[i], v_list[i] = q_i, v_i
         return (q_list, v_list) if lists else (np.array(q_list), np.array(v_list))
