@@ -147,7 +147,7 @@ PARAMETERS = {
 }
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, init=False)
 class StateInput:
     """A measured joint state in robot joint order: q [rad], v [rad/s] (None if not measured)."""
 
@@ -156,6 +156,11 @@ class StateInput:
     received_s: float
     names: Optional[Sequence[str]] = None
     stamp_s: Optional[float] = None      # measurement time (loop time base); None: received_s
+
+    def __init__(self, q: Any, v: Any, received_s: float, names: Optional[Sequence[str]] = None,
+                 stamp_s: Optional[float] = None) -> None:
+        # one per joint state: a dict update, not the frozen dataclass's setattr per field
+        self.__dict__.update(q=q, v=v, received_s=received_s, names=names, stamp_s=stamp_s)
 
 
 @dataclass(frozen=True)
@@ -195,7 +200,7 @@ class RejectedInput:
     received_s: float
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, init=False)
 class JointCommand:
     """What to publish on joint_command; the filled fields say the interface."""
 
@@ -204,6 +209,13 @@ class JointCommand:
     position: Optional[np.ndarray] = None
     velocity: Optional[np.ndarray] = None
     mode: Mode = Mode.TRACK
+
+    def __init__(self, names: tuple, effort: Optional[np.ndarray] = None,
+                 position: Optional[np.ndarray] = None, velocity: Optional[np.ndarray] = None,
+                 mode: Mode = Mode.TRACK) -> None:
+        # one per cycle: a dict update, not the frozen dataclass's setattr per field
+        self.__dict__.update(names=names, effort=effort, position=position, velocity=velocity,
+                             mode=mode)
 
 
 class _Values(MappingABC):
@@ -260,19 +272,25 @@ def _checked_list(values, n: int, field: str) -> tuple:
     return arr, arr.tolist()
 
 
+def _clamped(values: list, bounds: list) -> list:
+    """`safety.clamp_effort`'s min(max(tau, -limit), limit) in plain floats with numpy's
+    comparisons (a NaN passes through, as there): the entries within their bounds are the same
+    objects, so the list compares equal to `values` unless one was clamped."""
+    out = []
+    for t, (lo, hi) in zip(values, bounds):
+        if not t >= lo and t == t:
+            t = lo
+        out.append(hi if t > hi else t)
+    return out
+
+
 _new = object.__new__
 
 
-def _effort_command(names: tuple, effort: np.ndarray, mode: 'Mode') -> 'JointCommand':
-    """JointCommand(names, effort=effort, mode=mode) without the frozen dataclass's per-field
-    object.__setattr__ calls (the every-cycle output; the same object in every respect)."""
-    cmd = _new(JointCommand)
-    cmd.__dict__.update(names=names, effort=effort, position=None, velocity=None, mode=mode)
-    return cmd
-
-
 def _status(level: Level, message: str, values: Mapping) -> Status:
-    """Status(STATUS_NAME, level, message, values=values), built as `_effort_command` is."""
+    """Status(STATUS_NAME, level, message, values=values) without the frozen dataclass's
+    per-field object.__setattr__ calls (the every-cycle status; the same object in every
+    respect)."""
     status = _new(Status)
     status.__dict__.update(name=STATUS_NAME, level=level, message=message, hardware_id='',
                            values=values)
@@ -713,15 +731,7 @@ class JointControlLoop:
                 self.vsd.reset(q, v, tau if self._last_output is None else self._last_output)
             tau = self.vsd.step(tau, q, v, dt)
             tau_list = tau.tolist()
-        # safety.clamp_effort, min(max(tau, -limit), limit), in plain floats with numpy's
-        # comparisons (a NaN passes through, as there)
-        clamped_list = []
-        for t, (lo, hi) in zip(tau_list, self._effort_bounds):
-            if not t >= lo:
-                t_c = t if t != t else lo
-            else:
-                t_c = t
-            clamped_list.append(hi if t_c > hi else t_c)
+        clamped_list = _clamped(tau_list, self._effort_bounds)
         if clamped_list != tau_list:
             tau = np.array(clamped_list)
             self._clamped = True
@@ -741,7 +751,7 @@ class JointControlLoop:
         if self.predictor is not None:
             self.predictor.record(now_s, out)
         values['max_abs_effort_nm'] = lambda: f'{float(np.abs(out).max()):.3f}'
-        return _effort_command(self.names, out, mode), level
+        return JointCommand(self.names, effort=out, mode=mode), level
 
     def _delay_check(self, now_s: float, values: dict) -> Optional[str]:
         """Loop-delay figures every half second; a warning while the unpredicted part of the

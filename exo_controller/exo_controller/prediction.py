@@ -13,9 +13,12 @@ sent. The law then acts on the state the arm will have when the command lands: a
 predictor with the rigid-body model as the plant. What it cannot know
 (the spread of the delays) is left to the delay budget of the gains (`delay_budget`). What the
 model lacks (a payload, friction beyond the configured viscous and Coulomb terms) shows as the difference between where the previous
-measurement predicted the arm and where the next one found it: `observe` turns it into a
-per-joint acceleration bias, low-pass filtered, that the prediction adds (a disturbance
-observer); it is bounded by `max_bias_rad_s2`.
+measurement's prediction put the arm and where the next measurement found it: `observe` turns
+it into a per-joint acceleration bias, low-pass filtered, that the prediction adds (a
+disturbance observer); it is bounded by `max_bias_rad_s2`. The prediction read is the one the
+previous cycle made from the previous measurement: it reaches that cycle's time plus the
+command delay, so it covers the next measurement's stamp and `observe` integrates nothing,
+unless the states stalled (then, and after a reset, the window is integrated).
 """
 from __future__ import annotations
 
@@ -72,12 +75,16 @@ class StatePredictor:
         self._last: Optional[tuple] = None     # the previous measurement (q, v, stamp)
         self._terms_key: Optional[tuple] = None
         self._terms: Optional[tuple] = None
+        # the last prediction: (stamp, horizon, q, v it started from, substep h, per joint the
+        # velocities at the substep ends, the first the start's)
+        self._prediction: Optional[tuple] = None
 
     def reset(self) -> None:
         """Forget the command history and the bias (e.g. after a state fault)."""
         self._sent, self._tau = [], []
         self.bias[:] = 0.0
         self._last = None
+        self._prediction = None
 
     def retune(self, other: 'StatePredictor') -> None:
         """Take `other`'s friction and horizon, keeping this one's history and bias."""
@@ -85,11 +92,18 @@ class StatePredictor:
         self.viscous, self.coulomb, self._friction = other.viscous, other.coulomb, other._friction
         self._viscous, self._coulomb = other._viscous, other._coulomb
         self._terms_key = None
+        self._prediction = None
 
     def observe(self, q, v, stamp_s: float, command_delay_s: float) -> None:
         """A new measurement: update the acceleration bias from the previous one's prediction.
 
-        q, v: arrays, or lists of floats (taken as they are, the joint controller's form)."""
+        The bias follows the residual acceleration r = b + (v - v_pred) / dt, v_pred being the
+        prediction with the bias b (where the friction and the stops are not engaged, the
+        prediction without it plus b dt): b += alpha (r - b), alpha = dt / (dt + tau). v_pred is
+        read off the last `predict`'s substeps when it started from the previous measurement
+        and reached this one (linear between the two substep ends around it), else integrated.
+        q, v: arrays, or lists of floats (taken as they are, the joint controller's form).
+        """
         v_list = list(v) if type(v) is list else np.asarray(v, dtype=float).tolist()
         last, self._last = self._last, (list(q) if type(q) is list else
                                         np.asarray(q, dtype=float).tolist(), v_list,
@@ -99,11 +113,21 @@ class StatePredictor:
         dt = stamp_s - last[2]
         if not 0.0 < dt <= self.max_horizon_s:
             return
-        v_pred = self._integrate(last[0], last[1], last[2], dt, command_delay_s, lists=True)[1]
+        pred = self._prediction
+        if (pred is not None and pred[0] == last[2] and dt <= pred[1] and pred[2] == last[0]
+                and pred[3] == last[1]):
+            h, trajectory = pred[4], pred[5]
+            x = dt / h
+            k = min(int(x), len(trajectory[0]) - 2)
+            frac = x - k
+            v_pred = [vs[k] + frac * (vs[k + 1] - vs[k]) for vs in trajectory]
+        else:
+            v_pred = self._euler(last[0], last[1], last[2], dt, command_delay_s,
+                                 self.bias.tolist())[1]
         alpha = dt / (dt + self.bias_time_constant_s)
         limit = self.max_bias_rad_s2
-        # per joint: clip(bias + alpha (residual - bias), +-limit), residual = (v - v_pred) / dt
-        self.bias = np.array([min(max(b + alpha * ((v_i - p_i) / dt - b), -limit), limit)
+        # per joint: clip(bias + alpha (v - v_pred) / dt, +-limit)
+        self.bias = np.array([min(max(b + alpha * ((v_i - p_i) / dt), -limit), limit)
                               for b, v_i, p_i in zip(self.bias.tolist(), v_list, v_pred)])
 
     def record(self, sent_s: float, tau: np.ndarray) -> None:
@@ -124,16 +148,19 @@ class StatePredictor:
         horizon = min(until_s - stamp_s, self.max_horizon_s)
         if horizon <= 0.0 or not self._tau:
             return np.array(q, dtype=float), np.array(v, dtype=float), 0.0
-        q, v = self._integrate(q, v, stamp_s, horizon, command_delay_s, self.bias)
-        return q, v, horizon
+        q = list(q) if type(q) is list else np.asarray(q, dtype=float).tolist()
+        v = list(v) if type(v) is list else np.asarray(v, dtype=float).tolist()
+        q_end, v_end, h, trajectory = self._euler(q, v, stamp_s, horizon, command_delay_s,
+                                                  self.bias.tolist())
+        self._prediction = (float(stamp_s), horizon, q, v, h, trajectory)
+        return np.array(q_end), np.array(v_end), horizon
 
     def _model_terms(self, q: list, v: list) -> tuple:
-        """(M(q)^-1, -M(q)^-1 h(q, v) with h = C(q, v) v + g(q), diag(M(q)^-1), {id(tau): (tau,
-        M^-1 tau)}) at one state, the middle two as lists; the newest measured state's are kept
-        with the products M^-1 tau computed on them, since the next cycle's `observe` starts
-        from the state this cycle's `predict` started from, with mostly the same commands."""
+        """(M(q)^-1, -M(q)^-1 h(q, v) with h = C(q, v) v + g(q), diag(M(q)^-1)) at one state,
+        the last two as lists; the newest measured state's are kept (`observe`, when it has to
+        integrate, starts from the state the previous `predict` started from)."""
         if self._terms_key != (q, v):
-            self._terms_key, self._terms = (list(q), list(v)), self._evaluate(q, v) + ({},)
+            self._terms_key, self._terms = (list(q), list(v)), self._evaluate(q, v)
         return self._terms
 
     def _evaluate(self, q: list, v: list) -> tuple:
@@ -144,8 +171,18 @@ class StatePredictor:
 
     def _integrate(self, q, v, t: float, horizon: float, command_delay_s: float, bias=None,
                    lists: bool = False):
-        """Semi-implicit Euler over `horizon` from (q, v) at `t`; fresh arrays (q, v), or
-        lists if `lists`.
+        """`_euler` from (q, v) at `t`: fresh arrays (q, v), or lists if `lists`."""
+        q_list = list(q) if type(q) is list else np.asarray(q, dtype=float).tolist()
+        v_list = list(v) if type(v) is list else np.asarray(v, dtype=float).tolist()
+        bias_list = None if bias is None else np.asarray(bias, dtype=float).tolist()
+        q_list, v_list = self._euler(q_list, v_list, t, horizon, command_delay_s, bias_list)[:2]
+        return (q_list, v_list) if lists else (np.array(q_list), np.array(v_list))
+
+    def _euler(self, q: list, v: list, t: float, horizon: float, command_delay_s: float,
+               bias: Optional[list]) -> tuple:
+        """Semi-implicit Euler over `horizon` from (q, v) at `t` (lists, not changed):
+        (q, v) at the end as lists, the substep h and per joint the velocities at the substep
+        ends (the first the start's).
 
         The model terms M^-1 and h = C v + g are evaluated once per `MODEL_SUBSTEPS` substeps
         (at the start of each such segment, the first at the given state) instead of one ABA
@@ -160,8 +197,8 @@ class StatePredictor:
         """
         n_steps = max(1, int(math.ceil(horizon / self.step_s - 1e-9)))
         h = horizon / n_steps
-        q_list = list(q) if type(q) is list else np.asarray(q, dtype=float).tolist()
-        v_list = list(v) if type(v) is list else np.asarray(v, dtype=float).tolist()
+        q_list, v_list = list(q), list(v)
+        trajectory = [[v_i] for v_i in v_list]
         sent, taus = self._sent, self._tau
         # torque acting at each substep's middle: the last one sent command_delay_s before it
         t_act = t + 0.5 * h - command_delay_s
@@ -175,31 +212,25 @@ class StatePredictor:
             index.append(i)
         friction, lower, upper = self._friction, self._lower, self._upper
         viscous, coulomb = self._viscous, self._coulomb
-        bias_list = None if bias is None else np.asarray(bias, dtype=float).tolist()
         segment = self.MODEL_SUBSTEPS
         for k0 in range(0, n_steps, segment):
             steps = index[k0:k0 + segment]
-            if k0 == 0:
-                minv, free, minv_diag, products = self._model_terms(q_list, v_list)
-            else:
-                (minv, free, minv_diag), products = self._evaluate(q_list, v_list), {}
-            if bias_list is not None:
-                free = [f + b for f, b in zip(free, bias_list)]
+            minv, free, minv_diag = (self._model_terms(q_list, v_list) if k0 == 0
+                                     else self._evaluate(q_list, v_list))
+            if bias is not None:
+                free = [f + b for f, b in zip(free, bias)]
             # each command's acceleration M^-1 tau + (-M^-1 h + bias) (M^-1 symmetric), then
-            # per substep; M^-1 tau kept by the tau array it was computed from
+            # per substep
             acc_of = {}
             for j in steps:
                 if j not in acc_of:
-                    tau = taus[j]
-                    product = products.get(id(tau))
-                    if product is None or product[0] is not tau:
-                        product = products[id(tau)] = (tau, minv.dot(tau).tolist())
-                    acc_of[j] = [a + f for a, f in zip(product[1], free)]
+                    acc_of[j] = [a + f for a, f in zip(minv.dot(taus[j]).tolist(), free)]
             # per joint, its substep accelerations
             columns = zip(*[acc_of[j] for j in steps])
             if friction:    # viscous (implicit) and sticking Coulomb friction, as the arm has
                 for i, accs in enumerate(columns):
                     q_i, v_i, lo, hi, d = q_list[i], v_list[i], lower[i], upper[i], minv_diag[i]
+                    append = trajectory[i].append
                     visc = 1.0 / (1.0 + h * viscous[i] * d)
                     dv = h * coulomb[i] * d
                     for a in accs:
@@ -215,10 +246,12 @@ class StatePredictor:
                             q_i, v_i = lo, (v_i if v_i > 0.0 else 0.0)
                         elif q_i > hi:
                             q_i, v_i = hi, (v_i if v_i < 0.0 else 0.0)
+                        append(v_i)
                     q_list[i], v_list[i] = q_i, v_i
             else:
                 for i, accs in enumerate(columns):
                     q_i, v_i, lo, hi = q_list[i], v_list[i], lower[i], upper[i]
+                    append = trajectory[i].append
                     for a in accs:
                         v_i = v_i + h * a
                         q_i = q_i + h * v_i
@@ -226,5 +259,6 @@ class StatePredictor:
                             q_i, v_i = lo, (v_i if v_i > 0.0 else 0.0)
                         elif q_i > hi:
                             q_i, v_i = hi, (v_i if v_i < 0.0 else 0.0)
+                        append(v_i)
                     q_list[i], v_list[i] = q_i, v_i
-        return (q_list, v_list) if lists else (np.array(q_list), np.array(v_list))
+        return q_list, v_list, h, trajectory

@@ -82,3 +82,37 @@ def test_smoother_passes_a_fast_smooth_demand_without_lag():
     demand = np.sin(np.linspace(0.0, 6.0, 600)) * 30.0       # up to 0.3 N m per cycle, curved
     out = np.array([sm.step([d])[0] for d in demand])
     np.testing.assert_array_equal(out, demand)
+
+
+class _ArrayHtf(HtfSmoother):
+    """The step test as it was, from the demand arrays (the oracle of the kept lists)."""
+
+    def _any_step(self, demand) -> bool:
+        last = self._last_demand.tolist()
+        trend = last if self._prev_demand is None else \
+            [2.0 * a - b for a, b in zip(last, self._prev_demand.tolist())]
+        return any(abs(d - t) > th for d, t, th in zip(demand, trend, self._threshold))
+
+
+def test_the_kept_demand_lists_are_the_arrays():
+    """Random demands (smooth runs, steps, ramps from a torque, resets): the same outputs bit
+    for bit as the test on the arrays, and a kept list is always its array's values."""
+    rng = np.random.default_rng(23)
+    for steps in (0, 2, 10):
+        fast, ref = HtfSmoother(4, steps, 0.5), _ArrayHtf(4, steps, 0.5)
+        demand = np.zeros(4)
+        for k in range(3000):
+            event = rng.uniform()
+            if event < 0.01:
+                for s in (fast, ref):
+                    s.reset()
+            elif event < 0.02:
+                tau = rng.uniform(-5.0, 5.0, 4)
+                for s in (fast, ref):
+                    s.ramp_from(tau)
+            demand = demand + (rng.uniform(-3.0, 3.0, 4) if rng.uniform() < 0.05
+                               else rng.uniform(-0.1, 0.1, 4))
+            assert fast.step(demand).tobytes() == ref.step(demand).tobytes()
+            for lst, arr in ((fast._last_list, fast._last_demand),
+                             (fast._prev_list, fast._prev_demand)):
+                assert lst is None or lst == arr.tolist()

@@ -70,3 +70,49 @@ def test_check_vector_accepts_values_whose_sum_overflows_and_names_a_nan_beside_
     assert check_vector([1e308, 1e308, -1e308, 0.0], 4, 'q').tolist() == [1e308, 1e308, -1e308, 0.0]
     with pytest.raises(ControllerInputError, match=r'q\[2\]=nan is not finite'):
         check_vector([1e308, 1e308, np.nan, 0.0], 4, 'q')
+
+
+def test_the_float_clamp_is_clamp_effort_bit_for_bit():
+    """The loop's per-cycle clamp against safety.clamp_effort: the same values (bytes), the same
+    joints clamped, on random torques and at the edges (exactly at a limit, signed zeros, NaN,
+    huge values)."""
+    from exo_controller.joint_control import _clamped
+    from exo_controller.safety import clamp_effort
+    rng = np.random.default_rng(17)
+    edges = [0.0, -0.0, np.nan, np.inf, -np.inf, 1e308, -1e308, 5e-324]
+    clamped_some = 0
+    for k in range(5000):
+        limit = rng.uniform(0.1, 50.0, 4)
+        tau = rng.uniform(-2.0, 2.0, 4) * limit
+        pick = rng.integers(0, 4, 2)
+        if k % 3 == 0:
+            tau[pick[0]] = limit[pick[0]] * rng.choice([-1.0, 1.0])      # a tie
+        if k % 5 == 0:
+            tau[pick[1]] = rng.choice(edges)
+        tau_list = tau.tolist()
+        out = _clamped(tau_list, [(-lim, lim) for lim in limit.tolist()])
+        expected, mask = clamp_effort(tau, limit)
+        assert np.array(out).tobytes() == expected.tobytes()
+        assert [c != t for c, t in zip(out, tau_list)] == mask.tolist()
+        assert (out != tau_list) == bool(np.any(mask & ~np.isnan(tau)))
+        clamped_some += bool(np.any(mask))
+    assert clamped_some > 1000
+
+
+def test_the_fast_built_status_command_and_state_are_the_dataclasses():
+    import dataclasses
+    from exo_controller.joint_control import JointCommand, Mode, _status
+    from exo_msgs_py.conversions import Status
+    st = _status(Level.WARN, 'm', {'a': '1'})
+    assert st == Status('joint_controller', Level.WARN, 'm', values={'a': '1'})
+    assert repr(st) == repr(Status('joint_controller', Level.WARN, 'm', values={'a': '1'}))
+    effort = np.ones(4)
+    cmd = JointCommand(('a',), effort=effort, mode=Mode.HOLD)
+    assert (cmd.names, cmd.effort, cmd.position, cmd.velocity, cmd.mode) == \
+        (('a',), effort, None, None, Mode.HOLD)
+    state = StateInput([0.0] * 4, None, 1.0)
+    assert (state.names, state.stamp_s) == (None, None)
+    assert dataclasses.replace(state, received_s=2.0) == StateInput([0.0] * 4, None, 2.0)
+    for obj, name in ((st, 'message'), (cmd, 'mode'), (state, 'q')):
+        with pytest.raises(dataclasses.FrozenInstanceError):
+            setattr(obj, name, None)

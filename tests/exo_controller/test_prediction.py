@@ -129,6 +129,8 @@ def test_a_non_finite_prediction_stays_non_finite():
 
 
 def test_the_bias_update_is_the_vector_form_bit_for_bit():
+    """Without a prediction from the previous measurement, `observe` integrates it with the bias
+    (the vector form) and moves the bias by alpha (v - v_pred) / dt."""
     robot = load_robot('rehab4')
     rng = np.random.default_rng(9)
     p = StatePredictor(robot, viscous_friction=0.5, coulomb_friction=0.1, max_bias_rad_s2=3.0)
@@ -144,12 +146,116 @@ def test_the_bias_update_is_the_vector_form_bit_for_bit():
         if last is None:
             continue
         dt = stamp - last[2]
-        _, v_pred = vector_integrate(p, last[0], last[1], last[2], dt, 0.004)
+        _, v_pred = vector_integrate(p, last[0], last[1], last[2], dt, 0.004, bias)
         alpha = dt / (dt + p.bias_time_constant_s)
-        expected = np.clip(bias + alpha * ((v - v_pred) / dt - bias), -3.0, 3.0)
+        expected = np.clip(bias + alpha * ((v - v_pred) / dt), -3.0, 3.0)
         assert p.bias.tobytes() == expected.tobytes()
         clipped += int(np.sum(np.abs(expected) == 3.0))
     assert clipped > 0
+
+
+def test_observe_reads_the_previous_prediction_between_its_substeps():
+    """After a prediction from the previous measurement that reaches this one, v_pred is that
+    prediction's velocity, linear between its substep ends (the vector form to each end), and
+    nothing is integrated; a measurement beyond its horizon is integrated."""
+    robot = load_robot('rehab4')
+    rng = np.random.default_rng(21)
+    p = StatePredictor(robot, viscous_friction=0.5, coulomb_friction=0.1)
+    for i in range(40):
+        p.record(0.005 * i - 0.1, rng.uniform(-8.0, 8.0, 4))
+    p.bias = rng.uniform(-1.0, 1.0, 4)
+    calls = []
+    euler = p._euler
+    p._euler = lambda *args: calls.append(1) or euler(*args)
+    read = 0
+    for k in range(200):
+        q0 = robot.lower + (robot.upper - robot.lower) * rng.uniform(0.1, 0.9, 4)
+        v0 = rng.uniform(-2.0, 2.0, 4)
+        stamp0, horizon = 0.1 * k, rng.uniform(0.002, 0.03)
+        p.reset()
+        for i in range(40):
+            p.record(stamp0 + 0.005 * i - 0.15, rng.uniform(-8.0, 8.0, 4))
+        bias = p.bias = rng.uniform(-1.0, 1.0, 4)
+        p.observe(q0, v0, stamp0, 0.005)
+        p.predict(q0, v0, stamp0, stamp0 + horizon, 0.005)
+        dt = rng.uniform(0.0005, 1.3 * horizon)
+        q1, v1 = q0 + 0.01, v0 + rng.uniform(-0.1, 0.1, 4)
+        calls.clear()
+        p.observe(q1, v1, stamp0 + dt, 0.005)
+        dt = (stamp0 + dt) - stamp0
+        if dt > horizon:
+            assert calls == [1]
+            continue
+        assert calls == []
+        read += 1
+        n_steps = max(1, int(math.ceil(horizon / p.step_s - 1e-9)))
+        h = horizon / n_steps
+        x = dt / h
+        j = min(int(x), n_steps - 1)
+        v_lo = v0 if j == 0 else vector_integrate(p, q0, v0, stamp0, j * h, 0.005, bias)[1]
+        v_hi = vector_integrate(p, q0, v0, stamp0, (j + 1) * h, 0.005, bias)[1]
+        v_pred = v_lo + (x - j) * (v_hi - v_lo)
+        alpha = dt / (dt + p.bias_time_constant_s)
+        expected = np.clip(bias + alpha * ((v1 - v_pred) / dt), -10.0, 10.0)
+        assert np.allclose(p.bias, expected, rtol=0.0, atol=1e-9)
+    assert read > 100
+
+
+def old_rule_observe(p: StatePredictor, q, v, stamp_s, command_delay_s):
+    """`observe` as it was (kept as the oracle): the previous measurement integrated again
+    without the bias, b += alpha ((v - v_pred) / dt - b)."""
+    v_list = np.asarray(v, dtype=float).tolist()
+    last, p._last = p._last, (np.asarray(q, dtype=float).tolist(), v_list, float(stamp_s))
+    if last is None or not p._tau:
+        return
+    dt = stamp_s - last[2]
+    if not 0.0 < dt <= p.max_horizon_s:
+        return
+    v_pred = p._integrate(last[0], last[1], last[2], dt, command_delay_s, lists=True)[1]
+    alpha = dt / (dt + p.bias_time_constant_s)
+    limit = p.max_bias_rad_s2
+    p.bias = np.array([min(max(b + alpha * ((v_i - p_i) / dt - b), -limit), limit)
+                       for b, v_i, p_i in zip(p.bias.tolist(), v_list, v_pred)])
+
+
+def test_the_bias_follows_the_old_rule_closely_on_a_moving_arm():
+    """On a measured motion (a fine-step arm tracking a sine in its joint ranges with a payload
+    and a Coulomb friction the model lacks or has otherwise, 200 Hz states 3 ms old, 5 ms command
+    delay) the bias read off the previous prediction stays close to the old rule's (the window
+    re-integrated without the bias): within 1 rad/s^2 (the biases themselves span +-10), 0.2 in
+    the median."""
+    robot = load_robot('rehab4')
+    rng = np.random.default_rng(5)
+    new = StatePredictor(robot, viscous_friction=0.5, coulomb_friction=0.1)
+    old = StatePredictor(robot, viscous_friction=0.5, coulomb_friction=0.1)
+    data = robot.model.createData()
+    mid, amp = (robot.lower + robot.upper) / 2, 0.3 * (robot.upper - robot.lower)
+    q, v = mid.copy(), np.zeros(4)
+    payload = np.array([1.5, -1.0, 0.5, 2.0])      # [rad/s^2]
+    period, delay, age, fine = 0.005, 0.005, 0.003, 50
+    diffs, pending = [], []
+    for k in range(600):
+        t = k * period
+        for p, observe in ((new, StatePredictor.observe), (old, old_rule_observe)):
+            observe(p, q, v, t - age, delay)
+            p.predict(q, v, t - age, t + delay, delay)
+        diffs.append(np.abs(new.bias - old.bias).max())
+        phase = 2.0 * t + np.arange(4)
+        a_d = -4.0 * amp * np.sin(phase) + 100.0 * (mid + amp * np.sin(phase) - q) \
+            + 20.0 * (2.0 * amp * np.cos(phase) - v)
+        tau = pin.rnea(robot.model, data, q, v, a_d) + rng.normal(0.0, 0.2, 4)
+        for p in (new, old):
+            p.record(t, tau)
+        pending.append((t + delay, tau))
+        for j in range(fine):       # the arm until the next state
+            acting = [c[1] for c in pending if c[0] <= t + (j + 0.5) * period / fine]
+            tau_now = acting[-1] if acting else np.zeros(4)
+            a = pin.aba(robot.model, data, q, v, tau_now - 0.5 * v - 0.1 * np.sign(v)) + payload
+            v = v + (period / fine) * a
+            q = q + (period / fine) * v
+        assert np.all(q > robot.lower) and np.all(q < robot.upper)
+    assert max(diffs[100:]) <= 1.0 and np.median(diffs[100:]) <= 0.2
+    assert np.abs(new.bias).max() > 0.5
 
 
 # (robot, horizon [s]) -> (max |q - q_ABA| [rad], max |v - v_ABA| [rad/s]) over the states of
