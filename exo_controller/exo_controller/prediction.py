@@ -113,6 +113,7 @@ class StatePredictor:
         dt = stamp_s - last[2]
         if not 0.0 < dt <= self.max_horizon_s:
             return
+        bias = self.bias.tolist()
         pred = self._prediction
         if (pred is not None and pred[0] == last[2] and dt <= pred[1] and pred[2] == last[0]
                 and pred[3] == last[1]):
@@ -122,13 +123,15 @@ class StatePredictor:
             frac = x - k
             v_pred = [vs[k] + frac * (vs[k + 1] - vs[k]) for vs in trajectory]
         else:
-            v_pred = self._euler(last[0], last[1], last[2], dt, command_delay_s,
-                                 self.bias.tolist())[1]
+            v_pred = self._euler(last[0], last[1], last[2], dt, command_delay_s, bias)[1]
         alpha = dt / (dt + self.bias_time_constant_s)
         limit = self.max_bias_rad_s2
-        # per joint: clip(bias + alpha (v - v_pred) / dt, +-limit)
-        self.bias = np.array([min(max(b + alpha * ((v_i - p_i) / dt), -limit), limit)
-                              for b, v_i, p_i in zip(self.bias.tolist(), v_list, v_pred)])
+        neg_limit = -limit
+        # per joint: clip(bias + alpha (v - v_pred) / dt, +-limit) (a NaN stays NaN)
+        for i, (b, v_i, p_i) in enumerate(zip(bias, v_list, v_pred)):
+            b = b + alpha * ((v_i - p_i) / dt)
+            bias[i] = limit if b > limit else (neg_limit if b < neg_limit else b)
+        self.bias = np.array(bias)
 
     def record(self, sent_s: float, tau: np.ndarray) -> None:
         """A torque command sent at `sent_s` (loop time base)."""
@@ -219,25 +222,26 @@ class StatePredictor:
                                      else self._evaluate(q_list, v_list))
             if bias is not None:
                 free = [f + b for f, b in zip(free, bias)]
-            # each command's acceleration M^-1 tau + (-M^-1 h + bias) (M^-1 symmetric), then
-            # per substep
-            acc_of = {}
+            # each command's velocity step h qdd, qdd = M^-1 tau + (-M^-1 h + bias) (M^-1
+            # symmetric), then per substep
+            dv_of = {}
             for j in steps:
-                if j not in acc_of:
-                    acc_of[j] = [a + f for a, f in zip(minv.dot(taus[j]).tolist(), free)]
-            # per joint, its substep accelerations
-            columns = zip(*[acc_of[j] for j in steps])
+                if j not in dv_of:
+                    dv_of[j] = [h * (a + f) for a, f in zip(minv.dot(taus[j]).tolist(), free)]
+            # per joint, its substep velocity steps
+            columns = zip(*[dv_of[j] for j in steps])
             if friction:    # viscous (implicit) and sticking Coulomb friction, as the arm has
-                for i, accs in enumerate(columns):
+                for i, steps_i in enumerate(columns):
                     q_i, v_i, lo, hi, d = q_list[i], v_list[i], lower[i], upper[i], minv_diag[i]
                     append = trajectory[i].append
                     visc = 1.0 / (1.0 + h * viscous[i] * d)
                     dv = h * coulomb[i] * d
-                    for a in accs:
-                        v_i = (v_i + h * a) * visc
+                    neg_dv = -dv
+                    for step in steps_i:
+                        v_i = (v_i + step) * visc
                         if v_i > dv:
                             v_i = v_i - dv
-                        elif v_i < -dv:
+                        elif v_i < neg_dv:
                             v_i = v_i + dv
                         else:       # sticks (a NaN stays NaN)
                             v_i = v_i - v_i
@@ -249,11 +253,11 @@ class StatePredictor:
                         append(v_i)
                     q_list[i], v_list[i] = q_i, v_i
             else:
-                for i, accs in enumerate(columns):
+                for i, steps_i in enumerate(columns):
                     q_i, v_i, lo, hi = q_list[i], v_list[i], lower[i], upper[i]
                     append = trajectory[i].append
-                    for a in accs:
-                        v_i = v_i + h * a
+                    for step in steps_i:
+                        v_i = v_i + step
                         q_i = q_i + h * v_i
                         if q_i < lo:
                             q_i, v_i = lo, (v_i if v_i > 0.0 else 0.0)
