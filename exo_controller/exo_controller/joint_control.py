@@ -50,7 +50,7 @@ from .position_stream import PositionStream
 from .prediction import StatePredictor
 from .timing import LoopTiming
 from .reference import JointTrajectoryReference
-from .safety import HoldLaw, check_vector, clamp_effort
+from .safety import HoldLaw, check_vector
 from .vsd import VirtualSpringDamper, VsdParams
 from .vsdh import LAMBDA_MODES, Vsdh
 
