@@ -349,9 +349,15 @@ def min_sum_2d_simplex(t_p: list, n0: list, n1: list, t_min: list, t_max: list, 
             return t, (i, j)
         # the entering bound's outward normal g_r = r_sign n_r = alpha_i g_i + alpha_j g_j with
         # g_i = -sign(mu_i) n_i; multipliers lambda = |mu| fall as t alpha, the first to 0 leaves
+        # g_r parallel to one basis normal (|cross| <= _PARALLEL, as the det test): the other's
+        # coefficient is 0, not rounding of either sign (on cable4 the two elbow cables' rows
+        # of N are parallel, and a polygon emptied by their bounds alone must show as such)
         g0, g1 = r_sign * n0[r], r_sign * n1[r]
-        alpha_i = -(g0 * aj1 - g1 * aj0) * inv * (1.0 if mu_i > 0.0 else -1.0)
-        alpha_j = -(ai0 * g1 - ai1 * g0) * inv * (1.0 if mu_j > 0.0 else -1.0)
+        cross_j, cross_i = g0 * aj1 - g1 * aj0, ai0 * g1 - ai1 * g0
+        alpha_i = (0.0 if -_PARALLEL <= cross_j <= _PARALLEL
+                   else -cross_j * inv * (1.0 if mu_i > 0.0 else -1.0))
+        alpha_j = (0.0 if -_PARALLEL <= cross_i <= _PARALLEL
+                   else -cross_i * inv * (1.0 if mu_j > 0.0 else -1.0))
         ratio_i = abs(mu_i) / alpha_i if alpha_i > 0.0 else _INF
         ratio_j = abs(mu_j) / alpha_j if alpha_j > 0.0 else _INF
         if ratio_i == _INF and ratio_j == _INF:

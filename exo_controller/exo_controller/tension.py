@@ -62,6 +62,7 @@ from scipy.optimize import linprog
 from .errors import ControllerInputError
 from .feasibility import Svd2D, check_bounds, nullspace_split, nullspace_split_2d, svd_2d
 from .minimax_2d import min_max_norm_2d
+from .nearest_active_set import _chol_loops, _chol_solve, nearest_active_set
 from .polygon_qp import (feasible_tol, min_norm_2d, min_norm_2d_dual, min_sum_2d,
                          min_sum_2d_simplex)
 from .safety import check_vector
@@ -753,149 +754,6 @@ class TensionAllocator:
         return self.allocate(q, self.robot.gravity_torque(q), zero, zero)
 
 
-_GRAM_RTOL = 1e-6     # Cholesky pivot / diagonal below this: leave the sub-solve to numpy's lstsq
-
-
-def _chol_solve(gram: list, rhs: list) -> Optional[list]:
-    """z with gram z = rhs (k x k nested lists, symmetric positive definite; only the lower
-    triangle is read) by Cholesky; None when a pivot is below _GRAM_RTOL of its diagonal entry
-    (singular or ill conditioned). k <= 4 runs unrolled code (`_chol1`..`_chol4`, the same
-    operations in the same order, so the same bits), about 4x faster than the loops."""
-    k = len(rhs)
-    if 0 < k <= 4:
-        return _CHOL_UNROLLED[k](gram, rhs)
-    return _chol_loops(gram, rhs)
-
-
-def _chol_loops(gram: list, rhs: list) -> Optional[list]:
-    """`_chol_solve` for any k by loops."""
-    k = len(rhs)
-    low = [[0.0] * k for _ in range(k)]
-    for i in range(k):
-        gi, li = gram[i], low[i]
-        for j in range(i + 1):
-            lj = low[j]
-            s = gi[j]
-            for p in range(j):
-                s -= li[p] * lj[p]
-            if i == j:
-                if s <= _GRAM_RTOL * gi[i]:
-                    return None
-                li[i] = s ** 0.5
-            else:
-                li[j] = s / lj[j]
-    y = [0.0] * k
-    for i in range(k):
-        s = rhs[i]
-        li = low[i]
-        for p in range(i):
-            s -= li[p] * y[p]
-        y[i] = s / li[i]
-    for i in range(k - 1, -1, -1):
-        s = y[i]
-        for p in range(i + 1, k):
-            s -= low[p][i] * y[p]
-        y[i] = s / low[i][i]
-    return y
-
-
-def _chol1(g: list, r: list) -> Optional[list]:
-    """`_chol_solve` for k = 1, unrolled (the same operations in the same order)."""
-    g0, = g
-    s = g0[0]
-    if s <= _GRAM_RTOL * g0[0]:
-        return None
-    l00 = s ** 0.5
-    y0 = r[0] / l00
-    y0 = y0 / l00
-    return [y0]
-
-
-def _chol2(g: list, r: list) -> Optional[list]:
-    """`_chol_solve` for k = 2, unrolled (the same operations in the same order)."""
-    g0, g1 = g
-    s = g0[0]
-    if s <= _GRAM_RTOL * g0[0]:
-        return None
-    l00 = s ** 0.5
-    l10 = g1[0] / l00
-    s = g1[1] - l10 * l10
-    if s <= _GRAM_RTOL * g1[1]:
-        return None
-    l11 = s ** 0.5
-    y0 = r[0] / l00
-    y1 = (r[1] - l10 * y0) / l11
-    y1 = y1 / l11
-    y0 = (y0 - l10 * y1) / l00
-    return [y0, y1]
-
-
-def _chol3(g: list, r: list) -> Optional[list]:
-    """`_chol_solve` for k = 3, unrolled (the same operations in the same order)."""
-    g0, g1, g2 = g
-    s = g0[0]
-    if s <= _GRAM_RTOL * g0[0]:
-        return None
-    l00 = s ** 0.5
-    l10 = g1[0] / l00
-    s = g1[1] - l10 * l10
-    if s <= _GRAM_RTOL * g1[1]:
-        return None
-    l11 = s ** 0.5
-    l20 = g2[0] / l00
-    l21 = (g2[1] - l20 * l10) / l11
-    s = g2[2] - l20 * l20 - l21 * l21
-    if s <= _GRAM_RTOL * g2[2]:
-        return None
-    l22 = s ** 0.5
-    y0 = r[0] / l00
-    y1 = (r[1] - l10 * y0) / l11
-    y2 = (r[2] - l20 * y0 - l21 * y1) / l22
-    y2 = y2 / l22
-    y1 = (y1 - l21 * y2) / l11
-    y0 = (y0 - l10 * y1 - l20 * y2) / l00
-    return [y0, y1, y2]
-
-
-def _chol4(g: list, r: list) -> Optional[list]:
-    """`_chol_solve` for k = 4, unrolled (the same operations in the same order)."""
-    g0, g1, g2, g3 = g
-    s = g0[0]
-    if s <= _GRAM_RTOL * g0[0]:
-        return None
-    l00 = s ** 0.5
-    l10 = g1[0] / l00
-    s = g1[1] - l10 * l10
-    if s <= _GRAM_RTOL * g1[1]:
-        return None
-    l11 = s ** 0.5
-    l20 = g2[0] / l00
-    l21 = (g2[1] - l20 * l10) / l11
-    s = g2[2] - l20 * l20 - l21 * l21
-    if s <= _GRAM_RTOL * g2[2]:
-        return None
-    l22 = s ** 0.5
-    l30 = g3[0] / l00
-    l31 = (g3[1] - l30 * l10) / l11
-    l32 = (g3[2] - l30 * l20 - l31 * l21) / l22
-    s = g3[3] - l30 * l30 - l31 * l31 - l32 * l32
-    if s <= _GRAM_RTOL * g3[3]:
-        return None
-    l33 = s ** 0.5
-    y0 = r[0] / l00
-    y1 = (r[1] - l10 * y0) / l11
-    y2 = (r[2] - l20 * y0 - l21 * y1) / l22
-    y3 = (r[3] - l30 * y0 - l31 * y1 - l32 * y2) / l33
-    y3 = y3 / l33
-    y2 = (y2 - l32 * y3) / l22
-    y1 = (y1 - l21 * y2 - l31 * y3) / l11
-    y0 = (y0 - l10 * y1 - l20 * y2 - l30 * y3) / l00
-    return [y0, y1, y2, y3]
-
-
-_CHOL_UNROLLED = (None, _chol1, _chol2, _chol3, _chol4)
-
-
 def bounded_least_squares(jacobian: np.ndarray, tau: np.ndarray, t_min: np.ndarray,
                           t_max: np.ndarray, tol: float = 1e-10) -> np.ndarray:
     """argmin ||A T - tau||_2 over t_min <= T <= t_max: the same steps as scipy's
@@ -917,13 +775,19 @@ def _bvls(jacobian: np.ndarray, tau: np.ndarray, lo: list, hi: list,
     has it (full row rank), BVLS's first step.
 
     `bounded`, a list of (cable, at its upper bound?): start from that active set instead of
-    x0's clipping (a guess, e.g. the bounds that prove the polygon empty). Then the end point
-    is returned only when it is optimal (the optimality measure below tol, where scipy's own
-    loop may also stop on a stalled cost): a minimiser, scipy's T up to rounding wherever the
-    minimiser is unique (a strictly convex residual: always generically; cable4's structural
-    zeros give segments of minimisers now and then, where this end point may be another point of
-    the segment, with the same residual); else None (run without the guess).
+    x0's clipping (a guess, e.g. the bounds that prove the polygon empty), first by the
+    primal active-set method `nearest_active_set.nearest_active_set` (KKT-certified, about a
+    quarter of BVLS's time), then by these BVLS steps. Either end point is returned only when
+    it is optimal (the optimality measure below tol, where scipy's own loop may also stop on a
+    stalled cost): a minimiser, scipy's T up to rounding wherever the minimiser is unique (a
+    strictly convex residual: always generically; cable4's structural zeros give segments of
+    minimisers now and then, where this end point may be another point of the segment, with
+    the same residual); else None (run without the guess).
     """
+    if bounded is not None:
+        x = nearest_active_set(jacobian, tau, lo, hi, bounded, tol)
+        if x is not None:
+            return x
     rows, n = jacobian.shape
     a = jacobian.tolist()
     at = jacobian.T.tolist()

@@ -191,3 +191,38 @@ def test_dual_min_norm_on_degenerate_problems():
         got = assert_same_norm(t_bar, null_basis, lo, hi)
         checked += got is not None
     assert checked >= 300
+
+
+def test_a_polygon_emptied_by_the_elbow_cables_alone_is_proved_by_the_simplex(robot):
+    """On cable4 only cables 4 and 5 move the elbow, so their rows of N are parallel; an elbow
+    torque they cannot make empties the polygon through those two bounds alone. The dual
+    ratio test then sees a coefficient that is 0 up to rounding: the simplex must prove the
+    polygon empty itself (a certificate; the walk it hands over to leaves none) instead of
+    pivoting into the parallel pair; the walk and HiGHS agree it is empty."""
+    rng = np.random.default_rng(12)
+    lo, hi = robot.tension_min, robot.tension_max
+    bounds = list(zip(lo, hi))
+    tol = feasible_tol(hi)
+    proved = 0
+    for index in range(300):
+        jac = robot.cable_jacobian(rng.uniform(robot.lower, robot.upper))
+        assert np.all(jac[3, :4] == 0.0)
+        reach = np.abs(jac[3, 4:]) @ hi[4:]
+        tau = jac @ rng.uniform(lo, hi)
+        tau[3] = np.sign(rng.normal()) * reach * rng.uniform(1.01, 1.5)
+        t_bar, null_basis, _ = nullspace_split(jac, tau)
+        args = lists(t_bar, null_basis) + (lo.tolist(), hi.tolist(), tol)
+        assert min_sum_2d_lists(*args) is None
+        other = random_start(rng)
+        while set(other) == {4, 5}:         # a parallel pair is never a start (nor optimal)
+            other = random_start(rng)
+        for start in ((0, 1), other, (4, 0), (1, 5)):
+            certificate = []
+            got, pair = min_sum_2d_simplex(*args, start, certificate)
+            assert got is None and pair is None
+            assert len(certificate) == 3, (start, certificate)
+            proved += 1
+        if index % 10 == 0:
+            assert linprog(np.ones(6), A_eq=jac, b_eq=tau, bounds=bounds,
+                           method='highs').status == 2
+    assert proved == 1200

@@ -1,0 +1,240 @@
+"""nearest_active_set (warm-started primal active set, KKT-certified) against scipy's BVLS,
+Clarabel's QP and the BVLS port it stands in front of, on cable4 and degenerate problems."""
+from __future__ import annotations
+
+import clarabel
+import numpy as np
+import pytest
+import scipy.sparse as sp
+from scipy.optimize import lsq_linear
+
+from exo_controller.feasibility import nullspace_split_2d
+from exo_controller.nearest_active_set import (_chol4_last_dependent, _chol_skipping,
+                                               nearest_active_set)
+from exo_controller.polygon_qp import feasible_tol, min_norm_2d_dual, min_sum_2d_simplex
+from exo_controller.tension import _bvls
+
+T_TOL = 1e-6          # [N] against the unique minimiser (scipy's BVLS)
+RESIDUAL_NM = 1e-9    # [N m] a minimiser: scipy's residual norm up to this
+
+
+@pytest.fixture(scope='module')
+def robot():
+    from exo_description.model import load_robot
+    return load_robot('cable4')
+
+
+def scipy_nearest(jac, tau, lo, hi):
+    return np.clip(lsq_linear(jac, tau, bounds=(lo, hi), method='bvls', tol=1e-12).x, lo, hi)
+
+
+def clarabel_nearest(jac, tau, lo, hi):
+    """min 1/2 ||A T - tau||^2 over the box as a QP (interior point, tight tolerances)."""
+    m = jac.shape[1]
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = 1e-12
+    a_mat = sp.csc_matrix(np.vstack([np.eye(m), -np.eye(m)]))
+    solver = clarabel.DefaultSolver(sp.csc_matrix(jac.T @ jac), -(jac.T @ tau), a_mat,
+                                    np.concatenate([hi, -lo]),
+                                    [clarabel.NonnegativeConeT(2 * m)], settings)
+    return np.clip(np.asarray(solver.solve().x), lo, hi)
+
+
+def minimiser_width(jac, ref, lo, hi) -> float:
+    """How far the minimisers spread [N]: they share A T, so they are ref + N z within the box
+    (N a nullspace basis of A); the widest z-range of that polytope by HiGHS (0: unique)."""
+    from scipy.optimize import linprog
+    _, sv, vt = np.linalg.svd(jac)
+    rank = int(np.count_nonzero(sv > 1e-9 * max(sv.max(initial=0.0), 1e-300)))
+    null = vt[rank:].T
+    if null.shape[1] == 0:
+        return 0.0
+    a_ub = np.vstack([null, -null])
+    b_ub = np.concatenate([hi - ref, ref - lo])
+    width = 0.0
+    for k in range(null.shape[1]):
+        c = np.zeros(null.shape[1])
+        c[k] = 1.0
+        bounds = [(None, None)] * null.shape[1]
+        low = linprog(c, A_ub=a_ub, b_ub=b_ub, bounds=bounds, method='highs')
+        high = linprog(-c, A_ub=a_ub, b_ub=b_ub, bounds=bounds, method='highs')
+        width = max(width, high.x[k] - low.x[k])
+    return width
+
+
+def assert_minimiser(x, jac, tau, lo, hi, ref) -> bool:
+    """x is admissible, finite and as close to tau as the reference (so A x = A ref: the
+    residual is strictly convex in A T); True when it is the reference point too (within
+    T_TOL), which must hold where the minimiser is unique."""
+    x = np.asarray(x)
+    assert np.isfinite(x).all()
+    assert np.all(x >= lo) and np.all(x <= hi)
+    assert np.linalg.norm(jac @ x - tau) <= np.linalg.norm(jac @ ref - tau) + RESIDUAL_NM
+    same = float(np.max(np.abs(x - ref))) <= T_TOL
+    if not same:
+        assert minimiser_width(jac, ref, lo, hi) > 1e-7, (x, ref)
+    return same
+
+
+def cable4_cases(robot, count, seed, method):
+    """(jac, tau, certificate, t_bar) of random cable4 states whose polygon is empty, with the
+    bounds that proved it (the dual QP's or the simplex's, as the allocator has them)."""
+    rng = np.random.default_rng(seed)
+    lo, hi = robot.tension_min, robot.tension_max
+    tol = feasible_tol(hi)
+    cases = []
+    for _ in range(count):
+        jac = robot.cable_jacobian(rng.uniform(robot.lower, robot.upper))
+        tau = jac @ rng.uniform(lo, hi) + rng.normal(scale=rng.choice([0.55, 2.0]), size=4)
+        split = nullspace_split_2d(jac, tau)
+        certificate = []
+        if method == 'min_norm':
+            empty = min_norm_2d_dual(*split, lo.tolist(), hi.tolist(), tol, certificate) is None
+        else:
+            got, _ = min_sum_2d_simplex(*split, lo.tolist(), hi.tolist(), tol, (0, 1),
+                                        certificate)
+            empty = got is None
+        if empty and certificate:
+            cases.append((jac, tau, certificate, split[0]))
+    return cases
+
+
+@pytest.mark.parametrize('method', ['min_norm', 'min_sum'])
+def test_cable4_empty_polygons_give_the_minimiser_of_scipy_and_clarabel(robot, method):
+    """2000 random states, about a quarter of them infeasible, started from the certificate:
+    every point returned is a minimiser (scipy's residual), the unique one (scipy's and
+    Clarabel's T within 1e-6 N) wherever the minimiser is unique (HiGHS measures the spread
+    of the minimisers otherwise); None (BVLS then runs) on under 2 %."""
+    lo, hi = robot.tension_min, robot.tension_max
+    cases = cable4_cases(robot, 2000, 40 if method == 'min_norm' else 41, method)
+    assert len(cases) >= 300
+    nones = same = 0
+    for k, (jac, tau, certificate, _) in enumerate(cases):
+        x = nearest_active_set(jac, tau, lo.tolist(), hi.tolist(), certificate)
+        if x is None:
+            nones += 1
+            continue
+        ref = scipy_nearest(jac, tau, lo, hi)
+        same += assert_minimiser(x, jac, tau, lo, hi, ref)
+        if k % 4 == 0:
+            qp = clarabel_nearest(jac, tau, lo, hi)
+            assert np.linalg.norm(jac @ np.array(x) - tau) <= (
+                np.linalg.norm(jac @ qp - tau) + RESIDUAL_NM)
+    assert nones <= 0.02 * len(cases)
+    assert same >= 0.9 * (len(cases) - nones)     # the rest: segments of minimisers
+
+
+def test_bvls_with_the_fast_path_gives_the_old_port_where_the_minimiser_is_unique(robot):
+    """_bvls(bounded=...) now answers by the active-set method first: the same T as the BVLS
+    port's own steps (bounded_least_squares, scipy's) wherever the minimiser is unique."""
+    lo, hi = robot.tension_min, robot.tension_max
+    checked = 0
+    for jac, tau, certificate, t_bar in cable4_cases(robot, 1000, 42, 'min_norm'):
+        x = _bvls(jac, tau, lo.tolist(), hi.tolist(), x0=t_bar, bounded=certificate)
+        port = _bvls(jac, tau, lo.tolist(), hi.tolist())
+        if x is None:
+            continue
+        assert_minimiser(x, jac, tau, lo, hi, np.array(port))
+        checked += 1
+    assert checked >= 150
+
+
+def random_problem(rng, n, kind):
+    m = n + 2
+    jac = rng.normal(scale=0.05, size=(n, m))
+    if kind == 'zeros':
+        jac[rng.random((n, m)) < 0.35] = 0.0
+    elif kind == 'repeated':
+        jac[:, 3 % m] = jac[:, 1]
+    elif kind == 'rank':
+        jac[-1] = 0.5 * jac[0]
+    elif kind == 'zero_column':
+        jac[:, 0] = 0.0
+    lo = rng.uniform(0.0, 10.0, size=m)
+    hi = lo + rng.uniform(0.5, 150.0, size=m)
+    tau = jac @ rng.uniform(lo - 60.0, hi + 60.0)
+    return jac, tau, lo, hi
+
+
+@pytest.mark.parametrize('kind', ['plain', 'zeros', 'repeated', 'rank', 'zero_column'])
+@pytest.mark.parametrize('n', [1, 2, 3, 4])
+def test_any_start_on_degenerate_problems_gives_a_minimiser_or_none(n, kind):
+    """Random and deliberately degenerate Jacobians (structural zeros, repeated and zero
+    columns, rank deficiency), started from random active sets (empty, full, duplicated
+    entries): whatever comes back is admissible, finite and a minimiser; most come back."""
+    rng = np.random.default_rng(100 * n + len(kind))
+    answered = 0
+    for trial in range(150):
+        jac, tau, lo, hi = random_problem(rng, n, kind)
+        m = n + 2
+        size = trial % (m + 1)
+        cables = rng.choice(m, size=size, replace=False).tolist()
+        start = [(int(j), bool(rng.random() < 0.5)) for j in cables]
+        if trial % 7 == 0 and start:
+            start.append(start[0])                       # a duplicate entry is ignored
+        x = nearest_active_set(jac, tau, lo.tolist(), hi.tolist(), start)
+        if x is None:
+            continue
+        answered += 1
+        ref = scipy_nearest(jac, tau, lo, hi)
+        assert_minimiser(x, jac, tau, lo, hi, ref)
+    assert answered >= 60
+
+
+def test_bounds_touching_and_a_zero_jacobian():
+    """A box of zero width in one cable (t_min = t_max there is refused by the solver's
+    check, so nearly: 1e-9 N), and A = 0 (every T a minimiser): admissible, finite, optimal."""
+    rng = np.random.default_rng(5)
+    for _ in range(100):
+        jac, tau, lo, hi = random_problem(rng, 4, 'plain')
+        hi[2] = lo[2] + 1e-9
+        x = nearest_active_set(jac, tau, lo.tolist(), hi.tolist(), [(2, True)])
+        if x is not None:
+            assert_minimiser(x, jac, tau, lo, hi, scipy_nearest(jac, tau, lo, hi))
+    lo, hi = np.full(6, 5.0), np.full(6, 100.0)
+    x = nearest_active_set(np.zeros((4, 6)), np.ones(4), lo.tolist(), hi.tolist(),
+                           [(0, False)])
+    assert x is None or (np.all(np.asarray(x) >= lo) and np.all(np.asarray(x) <= hi))
+
+
+def test_tiny_jacobian_never_gives_nan():
+    rng = np.random.default_rng(6)
+    lo, hi = np.full(6, 5.0), np.full(6, 100.0)
+    for _ in range(200):
+        jac = rng.normal(scale=1e-150, size=(4, 6))
+        tau = rng.normal(scale=1e-148, size=4)
+        x = nearest_active_set(jac, tau, lo.tolist(), hi.tolist(), [(0, True), (1, False)])
+        assert x is None or np.isfinite(x).all()
+
+
+def test_singular_gram_solutions_are_lstsq_minimum_norm():
+    """_chol_skipping and its unrolled k = 4 form on singular Gram matrices (one or two
+    dependent columns): the minimum-norm solution numpy's lstsq gives, and a nullspace basis
+    of A_F; the unrolled form declines what it does not cover."""
+    rng = np.random.default_rng(7)
+    unrolled = 0
+    for trial in range(400):
+        k = 2 + trial % 3
+        a = rng.normal(size=(4, k))
+        dependent = 1 + trial % 2 if k > 2 else 1
+        for d in range(dependent):
+            a[:, k - 1 - d] = a[:, :k - dependent] @ rng.normal(size=k - dependent)
+        if trial % 5 == 0:
+            a[:, [0, k - 1]] = a[:, [k - 1, 0]]          # the dependent column first
+        b = rng.normal(size=4)
+        gram, rhs = (a.T @ a).tolist(), (a.T @ b).tolist()
+        ref = np.linalg.lstsq(a, b, rcond=None)[0]
+        for fn in (_chol_skipping, _chol4_last_dependent):
+            if fn is _chol4_last_dependent and k != 4:
+                continue
+            found = fn(gram, rhs)
+            if found is None:
+                assert fn is _chol4_last_dependent
+                continue
+            unrolled += fn is _chol4_last_dependent
+            z, null = found
+            np.testing.assert_allclose(z, ref, rtol=0.0, atol=1e-7 * (1.0 + np.abs(ref).max()))
+            for v in null:
+                assert np.linalg.norm(a @ np.array(v)) <= 1e-9 * np.linalg.norm(v)
+    assert unrolled >= 40
