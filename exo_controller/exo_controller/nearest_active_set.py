@@ -12,9 +12,9 @@ Cholesky solve (k <= 4 free cables) on the Gram matrix G = A^T A in plain floats
 The end point is returned only when it satisfies the KKT conditions of the convex problem,
 which make it a global minimiser: every free cable inside its bounds with |g_j| < tol, every
 cable on a bound with its gradient g = A^T (A T - tau) pointing out of the box (g_j >= -tol at
-t_min, g_j <= tol at t_max), the test of scipy's BVLS with its tol. Anything else (a singular
-or ill-conditioned sub-problem, more free cables than rows, the step limit) returns None, and
-the caller runs BVLS itself. Written by hand because no library solves a 6-variable problem in
+t_min, g_j <= tol at t_max), the test of scipy's BVLS with its tol. Anything else (an
+ill-conditioned sub-problem, more than four free cables, cycling, the step limit) returns
+None, and the caller runs BVLS itself. Written by hand because no library solves a 6-variable problem in
 a few microseconds: scipy's lsq_linear and the QP solvers spend more time in set-up than this
 needs in all.
 """
@@ -28,7 +28,7 @@ import numpy as np
 __all__ = ['nearest_active_set']
 
 _GRAM_RTOL = 1e-6     # Cholesky pivot / diagonal below this: an ill-conditioned sub-problem
-_STEPS = 16           # primal active-set steps (additions and releases) before giving up
+_STEPS = 16           # bounds released before giving up
 
 
 def nearest_active_set(jacobian: np.ndarray, tau: np.ndarray, lo: list, hi: list,
@@ -39,7 +39,8 @@ def nearest_active_set(jacobian: np.ndarray, tau: np.ndarray, lo: list, hi: list
     m = jacobian.shape[1]
     jt = jacobian.T
     gram = (jt @ jacobian).tolist()
-    rest = (jt @ tau).tolist()         # A^T tau - G x_B: the free cables' right-hand side
+    atb = (jt @ tau).tolist()
+    rest = list(atb)                   # A^T tau - G x_B: the free cables' right-hand side
     x = [0.0] * m
     side = [0] * m                     # -1 on t_min, +1 on t_max, 0 free
     for j, upper in bounded:
@@ -70,20 +71,17 @@ def nearest_active_set(jacobian: np.ndarray, tau: np.ndarray, lo: list, hi: list
         return None
     for _ in range(_STEPS):
         # x minimises over the free cables; release the bound whose gradient is most wrong
-        x_free = [x[j] for j in free]
         worst, release = tol, -1
         for j in range(m):
             s = side[j]
             if s:
-                gj = gram[j]
-                g = (sum([gj[i] * xi for i, xi in zip(free, x_free)]) - rest[j]) * s
+                g = (sum(map(mul, gram[j], x)) - atb[j]) * s
                 if g >= worst:
                     worst, release = g, j
         if release < 0:
             if not exact:
                 for j in free:
-                    gj = gram[j]
-                    if not -tol < sum([gj[i] * xi for i, xi in zip(free, x_free)]) - rest[j] < tol:
+                    if not -tol < sum(map(mul, gram[j], x)) - atb[j] < tol:
                         return None
             return x
         _unfix(release, x, side, rest, gram)
@@ -142,12 +140,11 @@ def _sub_solve(gram: list, rest: list, x: list, free: list, lo: list, hi: list) 
         return [], True
     if k > 4:
         return None, False
-    rhs = [rest[i] for i in free]
     if k == 1:
-        sub = [[gram[free[0]][free[0]]]]
+        sub, rhs = [[gram[free[0]][free[0]]]], [rest[free[0]]]
     else:
         pick = itemgetter(*free)
-        sub = [pick(gram[i]) for i in free]
+        sub, rhs = [pick(gram[i]) for i in free], pick(rest)
     z = _CHOL_UNROLLED[k](sub, rhs)
     if z is not None:
         return z, True

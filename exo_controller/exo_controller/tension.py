@@ -270,9 +270,27 @@ class TensionSolver:
                                 status='feasible: bvls' if feasible else 'infeasible: bvls')
 
     def nearest(self, jacobian, tau) -> AllocationResult:
-        """The admissible T closest to producing `tau` (bounded least squares), any method."""
+        """The admissible T closest to producing `tau` (bounded least squares), any method.
+        A 2-D nullspace (exact_2d, A of full rank) whose polygon is empty: BVLS started from
+        the bounds that prove it, as in `solve` (the SVD of the last solve when it was of
+        this A); otherwise BVLS from the clipped minimum-norm solution, scipy's steps."""
         start = time.perf_counter()
         jac, tau = self._check(jacobian, tau)
+        if self.exact_2d and self.n_cables == self.n_joints + 2:
+            kept = self._svd_kept
+            split = nullspace_split_2d(
+                jac, tau, kept if kept is not None and kept.jacobian is jac else None)
+            certificate = []
+            if (split is not None and min_norm_2d_dual(*split, self._lo, self._hi,
+                                                       self._bound_tol, certificate) is None
+                    and certificate):
+                x = _bvls(jac, tau, self._lo, self._hi, x0=split[0], bounded=certificate)
+                if x is not None:
+                    t = np.clip(np.array(x), self.t_min, self.t_max)
+                    feasible = float(np.max(np.abs(jac @ t - tau))) <= self.residual_tol_nm
+                    return self._result(jac, tau, t, feasible,
+                                        'feasible: bvls' if feasible else 'infeasible: bvls',
+                                        start)
         tensions, feasible, status = self._nearest(jac, tau)
         return self._result(jac, tau, tensions, feasible, status, start)
 
@@ -776,8 +794,8 @@ def _bvls(jacobian: np.ndarray, tau: np.ndarray, lo: list, hi: list,
 
     `bounded`, a list of (cable, at its upper bound?): start from that active set instead of
     x0's clipping (a guess, e.g. the bounds that prove the polygon empty), first by the
-    primal active-set method `nearest_active_set.nearest_active_set` (KKT-certified, about a
-    quarter of BVLS's time), then by these BVLS steps. Either end point is returned only when
+    primal active-set method `nearest_active_set.nearest_active_set` (KKT-certified; 0.7 of
+    these steps' time per state, half of it in their slow tail), then by these BVLS steps. Either end point is returned only when
     it is optimal (the optimality measure below tol, where scipy's own loop may also stop on a
     stalled cost): a minimiser, scipy's T up to rounding wherever the minimiser is unique (a
     strictly convex residual: always generically; cable4's structural zeros give segments of

@@ -130,3 +130,28 @@ def test_unrolled_cholesky_gives_the_loops_bits():
             assert got == ref
             nones += got is None
     assert nones >= 100
+
+
+@pytest.mark.parametrize('method', ['min_norm', 'min_sum', 'safety'])
+def test_nearest_of_an_empty_polygon_gives_scipys_minimiser(robot, method):
+    """TensionSolver.nearest on cable4 (2-D nullspace): started from the bounds that prove the
+    polygon empty, a minimiser of scipy's residual everywhere and scipy's T on all but the
+    segments of minimisers; feasible torques keep BVLS from the clipped T_bar (residual 0)."""
+    rng = np.random.default_rng(8)
+    lo, hi = robot.tension_min, robot.tension_max
+    solver = TensionSolver(robot.nq, len(robot.cable_names), lo, hi, method)
+    checked = same = feasible = 0
+    for _ in range(1500):
+        jac = robot.cable_jacobian(rng.uniform(robot.lower, robot.upper))
+        tau = jac @ rng.uniform(lo, hi) + rng.normal(scale=0.55, size=robot.nq)
+        res = solver.nearest(jac, tau)
+        assert np.all(res.tensions_n >= lo) and np.all(res.tensions_n <= hi)
+        if res.feasible:
+            feasible += 1
+            assert res.residual_nm <= 1e-7 and res.status == 'feasible: bvls'
+            continue
+        checked += 1
+        same += assert_nearest(res.tensions_n, jac, tau, lo, hi)
+        assert res.status == 'infeasible: bvls'
+    assert checked >= 150 and feasible >= 1000
+    assert same >= 0.93 * checked
