@@ -20,6 +20,7 @@ needs in all.
 """
 from __future__ import annotations
 
+from math import isfinite
 from operator import itemgetter, mul
 from typing import Optional
 
@@ -83,7 +84,7 @@ def nearest_active_set(jacobian: np.ndarray, tau: np.ndarray, lo: list, hi: list
                 for j in free:
                     if not -tol < sum(map(mul, gram[j], x)) - atb[j] < tol:
                         return None
-            return x
+            return x if isfinite(sum(x)) else None     # defensive: NaN compares false above
         _unfix(release, x, side, rest, gram)
         free = [j for j in range(m) if not side[j]]
         # step from x toward the sub-problem's minimiser, stopping at the first bound it meets

@@ -198,14 +198,19 @@ def test_bounds_touching_and_a_zero_jacobian():
     assert x is None or (np.all(np.asarray(x) >= lo) and np.all(np.asarray(x) <= hi))
 
 
-def test_tiny_jacobian_never_gives_nan():
+@pytest.mark.parametrize('scale', [1e-150, 1e150, 1e200])
+def test_tiny_and_huge_jacobians_never_give_nan(scale):
+    """Underflow (a zero Gram matrix) and overflow (inf - inf in the Cholesky, NaN after):
+    None or finite admissible tensions, never NaN."""
     rng = np.random.default_rng(6)
     lo, hi = np.full(6, 5.0), np.full(6, 100.0)
     for _ in range(200):
-        jac = rng.normal(scale=1e-150, size=(4, 6))
-        tau = rng.normal(scale=1e-148, size=4)
-        x = nearest_active_set(jac, tau, lo.tolist(), hi.tolist(), [(0, True), (1, False)])
-        assert x is None or np.isfinite(x).all()
+        jac = rng.normal(scale=scale, size=(4, 6))
+        tau = jac @ rng.uniform(-50.0, 200.0, size=6)
+        with np.errstate(over='ignore', invalid='ignore'):       # A^T A overflows at 1e200
+            x = nearest_active_set(jac, tau, lo.tolist(), hi.tolist(), [(0, True), (1, False)])
+        assert x is None or (np.isfinite(x).all() and np.all(np.asarray(x) >= lo)
+                             and np.all(np.asarray(x) <= hi))
 
 
 def test_singular_gram_solutions_are_lstsq_minimum_norm():
