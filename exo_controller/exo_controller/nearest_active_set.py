@@ -14,9 +14,10 @@ which make it a global minimiser: every free cable inside its bounds with |g_j| 
 cable on a bound with its gradient g = A^T (A T - tau) pointing out of the box (g_j >= -tol at
 t_min, g_j <= tol at t_max), the test of scipy's BVLS with its tol. Anything else (an
 ill-conditioned sub-problem, more than four free cables, cycling, the step limit) returns
-None, and the caller runs BVLS itself. Written by hand because no library solves a 6-variable problem in
-a few microseconds: scipy's lsq_linear and the QP solvers spend more time in set-up than this
-needs in all.
+None, and the caller runs BVLS itself. Written by hand because no library solves a 6-variable
+problem in a few microseconds: scipy's lsq_linear and the QP solvers spend more time in set-up
+than this needs in all. The unrolled Cholesky solves (`_chol_solve`) also serve
+`tension._bvls`, whose ill-conditioned sub-problems go to numpy's lstsq as in scipy.
 """
 from __future__ import annotations
 
@@ -28,7 +29,7 @@ import numpy as np
 
 __all__ = ['nearest_active_set']
 
-_GRAM_RTOL = 1e-6     # Cholesky pivot / diagonal below this: an ill-conditioned sub-problem
+_GRAM_RTOL = 1e-6     # Cholesky pivot / diagonal below this: singular or ill conditioned
 _STEPS = 16           # bounds released before giving up
 
 

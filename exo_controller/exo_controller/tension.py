@@ -795,12 +795,13 @@ def _bvls(jacobian: np.ndarray, tau: np.ndarray, lo: list, hi: list,
     `bounded`, a list of (cable, at its upper bound?): start from that active set instead of
     x0's clipping (a guess, e.g. the bounds that prove the polygon empty), first by the
     primal active-set method `nearest_active_set.nearest_active_set` (KKT-certified; 0.7 of
-    these steps' time per state, half of it in their slow tail), then by these BVLS steps. Either end point is returned only when
-    it is optimal (the optimality measure below tol, where scipy's own loop may also stop on a
-    stalled cost): a minimiser, scipy's T up to rounding wherever the minimiser is unique (a
-    strictly convex residual: always generically; cable4's structural zeros give segments of
-    minimisers now and then, where this end point may be another point of the segment, with
-    the same residual); else None (run without the guess).
+    these steps' time per state, half of it in their slow tail), then by these BVLS steps.
+    Either end point is returned only when it is optimal (the optimality measure below tol,
+    where scipy's own loop may also stop on a stalled cost): a minimiser, scipy's T up to
+    rounding wherever the minimiser is unique (a strictly convex residual: always
+    generically; cable4's structural zeros give segments of minimisers now and then, where
+    this end point may be another point of the segment, with the same residual); else None
+    (run without the guess).
     """
     if bounded is not None:
         x = nearest_active_set(jacobian, tau, lo, hi, bounded, tol)
