@@ -116,3 +116,27 @@ def test_values_whose_sum_overflows_are_packed_and_read_like_any_finite_values()
     with pytest.raises(MessageError) as err:
         joint_state_cdr(names, [1e308, 1e308, float('nan')])
     assert err.value.field == 'position[2]'
+
+
+def test_every_set_of_given_fields_and_frame_length_packs_like_rosbags():
+    """The whole message is one struct per (names, frame id, given fields): each of the 8 sets
+    of fields on both alignments of the value blocks (frame ids of 0-8 characters)."""
+    for n in (1, 2, 4, 6):
+        names = tuple(f'joint_{i}' for i in range(n))
+        for given in range(8):
+            fields = [np.arange(n) * 0.5 - 1.0 if given & bit else None for bit in (1, 2, 4)]
+            for length in range(9):
+                frame_id = 'f' * length
+                assert (joint_state_cdr(names, *fields, stamp_ns=12_345_678_901, frame_id=frame_id)
+                        == _rosbags_cdr(names, *fields, 12_345_678_901, frame_id))
+
+
+def test_names_and_frame_ids_of_other_types_are_rejected_as_before():
+    with pytest.raises(MessageError) as err:
+        joint_state_cdr([['a'], 'b'], [1.0, 2.0])
+    assert err.value.field == 'name'
+    with pytest.raises(AttributeError):
+        joint_state_cdr(('a',), [1.0], frame_id=b'base')
+    with pytest.raises(MessageError):
+        joint_state_cdr(('a', 'a'), [1.0, 2.0], frame_id=3)
+    assert joint_state_cdr(['a', 'b'], [1.0, 2.0]) == joint_state_cdr(('a', 'b'), [1.0, 2.0])

@@ -52,30 +52,38 @@ def joint_state_cdr(names: Sequence[str], position=None, velocity=None, effort=N
     """A validated sensor_msgs/JointState as CDR bytes (little endian, exact length).
 
     The same bytes as rosbags' serializer (rclpy's `serialize_message` pads its buffer beyond
-    the CDR end, which rosbags' strict reader rejects), packed directly: about 4 us instead of
-    20 us through rosbags' message objects, which matters to the offline replay (two per tick).
+    the CDR end, which rosbags' strict reader rejects), packed directly: the part after the
+    stamp (frame id, names) is kept per (names, frame id), the values go through one
+    `struct.pack` each (about 3 us instead of 20 us through rosbags' message objects, which
+    matters to the offline replay: two per tick).
     """
-    block = _name_block(names)
+    if type(frame_id) is not str:
+        _name_block(names)                        # the names' errors first, as before
+        frame_id = frame_id.encode().decode()     # what `.encode()` rejects stays rejected
+    try:
+        tail, n, layouts = _head_of(names if type(names) is tuple else _names_key(names),
+                                    frame_id)
+    except TypeError as err:                      # unhashable names: never valid
+        raise MessageError('name', f'joint names must be strings: {list(names)}') from err
     sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)
-    frame = frame_id.encode()
-    out = bytearray(_CDR_LE)
-    out += _STAMP_LEN.pack(sec, nanosec, len(frame) + 1)
-    out += frame
-    out += b'\0' * (4 - len(frame) % 4)           # the terminating NUL, then pad to 4
-    out += block
-    n = len(names)
-    for name, values in (('position', position), ('velocity', velocity), ('effort', effort)):
+    args = [_CDR_LE, sec, nanosec, tail]
+    given = 0
+    for bit, name, values in ((1, 'position', position), (2, 'velocity', velocity),
+                              (4, 'effort', effort)):
         if values is None:
-            out += _ZERO_COUNT
+            args.append(0)
             continue
         arr = np.asarray(values, dtype=float)
-        if arr.shape != (n,) or not isfinite(sum(arr.tolist())):     # an overflowing sum too
-            arr = check_vector(values, n, name)        # raises its MessageError
-        out += _COUNT.pack(n)
-        if n and (len(out) - 4) % 8:
-            out += b'\0\0\0\0'
-        out += arr.astype('<f8', copy=False).tobytes()
-    return bytes(out)
+        if arr.shape == (n,):
+            floats = arr.tolist()
+            if not isfinite(sum(floats)):                   # an overflowing sum too
+                floats = check_vector(values, n, name).tolist()   # raises its MessageError
+        else:
+            floats = check_vector(values, n, name).tolist()
+        given |= bit
+        args.append(n)
+        args += floats
+    return layouts[given].pack(*args)
 
 
 def joint_state_arrays_from_cdr(data: bytes, expected_names: Sequence[str]
@@ -83,9 +91,10 @@ def joint_state_arrays_from_cdr(data: bytes, expected_names: Sequence[str]
     """`joint_state_to_arrays(deserialized data, expected_names)` of a clean message, else None.
 
     Clean: little-endian CDR, `name` exactly `expected_names` in that order, position given and
-    every array empty or one finite value per name. Then the fields are read in place (4 us
-    instead of 21 us through rosbags' message objects and the checks); for anything else the
-    caller takes that full path, which accepts or rejects it with its own errors.
+    every array empty or one finite value per name. Then the fields are read in place (one
+    `struct.unpack_from` each, about 3 us instead of 21 us through rosbags' message objects and
+    the checks); for anything else the caller takes that full path, which accepts or rejects it
+    with its own errors.
     """
     try:
         if data[:4] != _CDR_LE:
@@ -94,39 +103,79 @@ def joint_state_arrays_from_cdr(data: bytes, expected_names: Sequence[str]
         end = 16 + frame_len
         if frame_len == 0 or data[end - 1] != 0:
             return None
-        bytes(data[16:end - 1]).decode()
-        pos = 4 + ((end - 4 + 3) & ~3)
-        block = _name_block(expected_names)
-        if data[pos:pos + len(block)] != block:
+        if frame_len > 1:
+            bytes(data[16:end - 1]).decode()
+        names = expected_names if type(expected_names) is tuple else _names_key(expected_names)
+        block, n, values_of = _reader_of(names)
+        pos = (end + 3) & ~3
+        stop = pos + len(block)
+        if data[pos:stop] != block:
             return None
-        pos += len(block)
-        n = len(expected_names)
-        fields = []
-        for _ in range(3):
+        pos = stop
+        fields = [None, None, None]
+        for i in (0, 1, 2):
             (count,) = _COUNT.unpack_from(data, pos)
             pos += 4
             if count == 0:
-                fields.append(None)
                 continue
             if count != n:
                 return None
             pos += (pos - 4) % 8
-            fields.append(np.frombuffer(data, '<f8', n, pos).astype(float))
+            values = values_of.unpack_from(data, pos)
+            if not isfinite(sum(values)):           # else the full path decides
+                return None
+            fields[i] = values
             pos += 8 * n
-        if fields[0] is None or not 0 <= len(data) - pos <= 3:
+        position, velocity, effort = fields
+        if position is None or not 0 <= len(data) - pos <= 3:
             return None
-        if not all(isfinite(sum(f.tolist())) for f in fields if f is not None):   # else full path
-            return None
-    except (struct.error, ValueError, MessageError, IndexError):
+    except (struct.error, ValueError, MessageError, IndexError, TypeError):
         return None
-    return JointStateArrays(names=tuple(expected_names), position=fields[0], velocity=fields[1],
-                            effort=fields[2], stamp_ns=int(sec) * 1_000_000_000 + int(nanosec))
+    return JointStateArrays(names, np.array(position),                 # positional: faster
+                            None if velocity is None else np.array(velocity),
+                            None if effort is None else np.array(effort),
+                            sec * 1_000_000_000 + nanosec)
 
 
 _CDR_LE = b'\x00\x01\x00\x00'
 _STAMP_LEN = struct.Struct('<iII')
 _COUNT = struct.Struct('<I')
 _ZERO_COUNT = _COUNT.pack(0)
+
+
+def _names_key(names: Sequence[str]) -> tuple:
+    try:
+        return tuple(names)
+    except TypeError as err:
+        raise MessageError('name', f'joint names must be strings: {names!r}') from err
+
+
+@functools.lru_cache(maxsize=64)
+def _head_of(names: tuple, frame_id: str) -> tuple:
+    """(the CDR from the frame id's length to the end of `name`, n, the struct of the whole
+    message for each set of given fields, bit 1 position, 2 velocity, 4 effort): CDR header,
+    sec, nanosec, that part, then per field its count, the padding to 8 and n doubles."""
+    block = _name_block(names)
+    frame = frame_id.encode()
+    head = (_COUNT.pack(len(frame) + 1) + frame + b'\0' * (4 - len(frame) % 4) + block)
+    n = len(names)
+    layouts = []
+    for given in range(8):
+        fmt, pos = f'<4siI{len(head)}s', 12 + len(head)
+        for bit in (1, 2, 4):
+            fmt, pos = fmt + 'I', pos + 4
+            if given & bit:
+                if n and (pos - 4) % 8:
+                    fmt, pos = fmt + '4x', pos + 4
+                fmt, pos = fmt + f'{n}d', pos + 8 * n
+        layouts.append(struct.Struct(fmt))
+    return head, n, tuple(layouts)
+
+
+@functools.lru_cache(maxsize=64)
+def _reader_of(names: tuple) -> tuple:
+    """(the CDR of `name`, n, the struct of n doubles) for `joint_state_arrays_from_cdr`."""
+    return _name_block(names), len(names), struct.Struct(f'<{len(names)}d')
 
 
 @functools.lru_cache(maxsize=64)
