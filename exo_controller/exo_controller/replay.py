@@ -14,8 +14,10 @@ allocator). Bags are read and written with `exo_msgs_py.bag`; no rclpy.init, no 
 """
 from __future__ import annotations
 
+import gc
 import math
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping, Optional, Protocol, Sequence
@@ -128,7 +130,8 @@ def replay_bag(bag: Path | str, output: Path | str, controller: ReplayController
 
     wall0 = time.perf_counter()
     # offline: no crash window to bound, and chunking must not depend on wall time
-    with BagWriter(output, storage, flush_interval_s=math.inf, flush_bytes=2**62) as writer:
+    with _frozen_gc(), BagWriter(output, storage, flush_interval_s=math.inf,
+                                 flush_bytes=2**62) as writer:
         cmd_conn = writer.add_topic(topics.joint_command, 'sensor_msgs/msg/JointState',
                                     [to_bag_qos(exo_qos.COMMAND)])
         cable_conn = None
@@ -196,6 +199,22 @@ def replay_bag(bag: Path | str, output: Path | str, controller: ReplayController
     return result
 
 
+@contextmanager
+def _frozen_gc():
+    """The objects that exist before the replay (modules, robot models, the controller) outlive
+    it: frozen (`gc.freeze`), a full collection during the replay does not scan them (one takes
+    about 50 ms on this VM, 2 % of the cable4 bench replay). Unfrozen after; nothing is done
+    when the collector is off or something else froze objects."""
+    freeze = gc.isenabled() and gc.get_freeze_count() == 0
+    if freeze:
+        gc.freeze()
+    try:
+        yield
+    finally:
+        if freeze:
+            gc.unfreeze()
+
+
 # --- the suite's controller ------------------------------------------------------------------
 
 class JointControlLoopAdapter:
@@ -215,7 +234,7 @@ class JointControlLoopAdapter:
         self._q = state.position
         # as the cable_allocator node: the safety method's reaction map needs the velocity
         self._qd = state.velocity if state.velocity is not None else np.zeros(len(state.position))
-        self.loop.set_state(StateInput(state.position, state.velocity, t_s, names=state.names))
+        self.loop.set_state(StateInput(state.position, state.velocity, t_s, state.names))
 
     def on_trajectory(self, trajectory: TrajectoryArrays, start_s: float, t_s: float) -> None:
         ref = JointTrajectoryReference.from_arrays(trajectory)
@@ -231,7 +250,7 @@ class JointControlLoopAdapter:
         cmd, statuses = self.loop.step(t_s)
         if cmd is None:
             return None
-        levels = tuple(int(s.level) for s in statuses)
+        levels = tuple([int(s.level) for s in statuses])
         tension = None
         if self.allocator is not None and cmd.effort is not None and self._q is not None:
             tension = np.asarray(self.allocator.allocate(self._q, cmd.effort, qd=self._qd).tensions_n, float)

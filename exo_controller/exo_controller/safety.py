@@ -152,7 +152,8 @@ def _gain_scaling(gains) -> tuple:
 def _scaled_eigh(mass, root_col, inv_scale) -> tuple:
     """(lam, G^1/2 Z) from the eigendecomposition of M * inv_scale = G^-1/2 M G^-1/2."""
     scaled = mass * inv_scale
-    if not np.isfinite(scaled).all():
+    # a finite sum has finite terms (the per-entry test only when it is not, as in check_vector)
+    if not isfinite(sum(scaled.ravel().tolist())) and not np.isfinite(scaled).all():
         raise np.linalg.LinAlgError('Matrix is not finite')
     lam, z, info = lapack.dsyev(scaled, lower=1)
     if info != 0:

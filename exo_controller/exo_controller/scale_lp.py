@@ -98,8 +98,8 @@ class ScaleLP2D:
         u, sv, vt = svd.u, svd.sv, svd.vt
         head = vt[:n]
         np.matmul((tau_pair @ u) / sv, head, out=self._box[1:])   # T_b, T_e; paper 002, Eq. 3
-        d_mat = np.multiply.outer(vt[n], vt[n + 1])
-        d_mat -= d_mat.T
+        d_mat = vt[n][:, None] * vt[n + 1]                   # n0_q n1_r (np.multiply.outer is
+        d_mat = d_mat - d_mat.T                               # slower, the same products)
         triples, index = _triples(m)
         nu = d_mat.take(index)                                # (C, m), one triple a row
         along = (nu @ self._box.T).tolist()                   # nu . (mid, T_b, T_e)

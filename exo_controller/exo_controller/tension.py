@@ -75,6 +75,7 @@ _OSQP_SETTINGS = dict(verbose=False, polishing=True, eps_abs=1e-4, eps_rel=1e-4,
                       max_iter=4000, warm_starting=True, polish_refine_iter=5)
 _OSQP_TIGHT = dict(eps_abs=1e-10, eps_rel=1e-10, max_iter=50000)
 _INF = float('inf')
+_FLOAT64 = np.dtype(np.float64)
 _SCALE_MARGIN = 0.999     # a scaled torque just inside the boundary, so the method's solve succeeds
 
 
@@ -304,7 +305,16 @@ class TensionSolver:
         built on the first call and only `update`d after. Either keeps its multipliers (the
         separating direction w in torque space) for `surely_infeasible`. `svd`: as in
         `solve`."""
-        jac, pair = self._check_scale(jacobian, tau_base, tau_extra)
+        jac, pair = jacobian, None
+        if (type(jac) is np.ndarray and jac.dtype == _FLOAT64 and type(tau_base) is np.ndarray
+                and type(tau_extra) is np.ndarray and tau_base.shape == tau_extra.shape):
+            pair = np.array((tau_base, tau_extra), dtype=float)
+            # `_check_scale`'s test on sums, on lists (numpy's sum costs 1.5 us on this VM)
+            if (jac.shape != (self.n_joints, self.n_cables) or pair.shape != (2, self.n_joints)
+                    or not isfinite(sum(jac.ravel().tolist()) + sum(pair.ravel().tolist()))):
+                pair = None
+        if pair is None:                          # anything else: `_check_scale` decides
+            jac, pair = self._check_scale(jacobian, tau_base, tau_extra)
         exact = self._scale_exact
         if exact:
             solution = exact.solve(jac, pair, svd)
@@ -717,8 +727,8 @@ class TensionAllocator:
         solver = self.solver
         svd = None
         if (self._saturated and self._skip_ok and type(jac) is np.ndarray
-                and jac.dtype == np.float64 and jac.shape == (solver.n_joints, solver.n_cables)
-                and isfinite(float(jac.sum()))):
+                and jac.dtype == _FLOAT64 and jac.shape == (solver.n_joints, solver.n_cables)
+                and isfinite(sum(jac.ravel().tolist()))):
             svd = svd_2d(jac)
         # the nearest tensions (BVLS) only when they are the answer: not when the scaled demand
         # is sent, which the duality bound of `surely_infeasible` tells before BVLS runs. After

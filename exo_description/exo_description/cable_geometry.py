@@ -256,6 +256,8 @@ class CableKinematics:
                              for side in (sign > 0, sign < 0))
             self._segments.append((a, b, j, tuple(pulls), tuple(pushes)))
         self._jacobian_shape = (int(model.nv), m)
+        self._zeros = [0.0] * (int(model.nv) * m)
+        self._world = list(self._fixed_points)   # per call: every point in the world frame
 
     def _in_joint_frame(self, frame: str, position_m) -> tuple:
         if not self.model.existFrame(frame):
@@ -267,7 +269,7 @@ class CableKinematics:
     def _evaluate(self, q: np.ndarray, with_lengths: bool):
         data = self._data
         pin.computeJointJacobians(self.model, data, q)
-        world = list(self._fixed_points)
+        world = self._world                     # the fixed points stay, the others are rewritten
         placements = data.oMi.tolist()          # one list beats indexing pinocchio's vector
         for joint, block in self._blocks:
             (r00, r01, r02, tx), (r10, r11, r12, ty), (r20, r21, r22, tz), _ = \
@@ -276,16 +278,16 @@ class CableKinematics:
                 world[k] = (r00 * x + r01 * y + r02 * z + tx, r10 * x + r11 * y + r12 * z + ty,
                             r20 * x + r21 * y + r22 * z + tz)
         columns = data.J.T.tolist()
-        rows, m = self._jacobian_shape
-        jacobian = [0.0] * (rows * m)
-        lengths = [0.0] * m
+        jacobian = self._zeros[:]
+        lengths = [0.0] * self._n_cables
         sqrt = math.sqrt
         for a, b, j, pulls, pushes in self._segments:
             ax, ay, az = world[a]
             bx, by, bz = world[b]
             dx, dy, dz = bx - ax, by - ay, bz - az
             length = sqrt(dx * dx + dy * dy + dz * dz)
-            lengths[j] += length
+            if with_lengths:
+                lengths[j] += length
             if length > 1e-12:
                 inverse = 1.0 / length
                 cx, cy, cz = ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
@@ -297,7 +299,8 @@ class CableKinematics:
                     vx, vy, vz, wx, wy, wz = columns[k]
                     jacobian[flat] += inverse * (dx * vx + dy * vy + dz * vz
                                                  + cx * wx + cy * wy + cz * wz)
-        jacobian = np.array(jacobian).reshape(self._jacobian_shape)
+        jacobian = np.array(jacobian)
+        jacobian.shape = self._jacobian_shape
         if with_lengths:
             return np.array(lengths), jacobian
         return jacobian

@@ -106,3 +106,36 @@ def test_duality_certificate_never_claims_a_feasible_or_nearly_feasible_torque(r
                 claimed += 1
                 assert not reachable
     assert claimed >= 20
+
+
+def test_max_scale_checks_arrays_as_it_checks_lists():
+    """Float arrays take max_scale's own finiteness test on sums; anything it does not pass
+    (NaN, inf, wrong shapes) gets `_check_scale`'s errors, and values whose sum overflows are
+    still accepted like any finite values."""
+    solver = TensionSolver(4, 6, 5.0, 100.0)
+    rng = np.random.default_rng(3)
+    jac = rng.normal(size=(4, 6)) * 0.05
+    for bad in (np.nan, np.inf, -np.inf):
+        for k in range(2):
+            pair = [np.zeros(4), np.ones(4)]
+            pair[k][2] = bad
+            with pytest.raises(ControllerInputError, match='tau'):
+                solver.max_scale(jac, *pair)
+        bad_jac = jac.copy()
+        bad_jac[1, 3] = bad
+        with pytest.raises(ControllerInputError, match='jacobian'):
+            solver.max_scale(bad_jac, np.zeros(4), np.ones(4))
+    with pytest.raises(ControllerInputError, match='tau'):
+        solver.max_scale(jac, np.zeros(3), np.zeros(3))
+    with pytest.raises(ControllerInputError, match='tau'):
+        solver.max_scale(jac, np.zeros(4), np.zeros(3))
+    with pytest.raises(ControllerInputError, match='jacobian'):
+        solver.max_scale(jac[:, :5], np.zeros(4), np.zeros(4))
+    huge = np.array([1e308, 1e308, 0.0, 0.0])
+    with np.errstate(invalid='ignore', over='ignore'):
+        assert solver.max_scale(jac, huge, np.zeros(4)) == solver.max_scale(jac, list(huge),
+                                                                             [0.0] * 4)
+    for _ in range(200):
+        base, extra = rng.normal(size=4), rng.normal(size=4) * 10.0
+        assert solver.max_scale(jac, base, extra) == solver.max_scale(jac, list(base),
+                                                                      list(extra))
