@@ -260,3 +260,34 @@ def test_the_replayed_allocator_gets_the_measured_velocity_as_the_node_does():
     fresh = TensionAllocator(robot, method='safety')
     direct = fresh.allocate(q, np.asarray(out.effort), qd=qd).tensions_n
     np.testing.assert_allclose(out.cable_tension_n, direct, atol=1e-9)
+
+
+def test_replay_leaves_the_garbage_collector_as_it_found_it(input_bag, tmp_path):
+    """replay_bag freezes the objects that exist before it and unfreezes them after, also when
+    the controller raises; it does nothing when the collector is off or objects are frozen."""
+    import gc
+    bag = input_bag[0]
+    assert gc.isenabled() and gc.get_freeze_count() == 0
+    replay_bag(bag, tmp_path / 'a', PdGravityStep(), rate_hz=200.0)
+    assert gc.isenabled() and gc.get_freeze_count() == 0
+
+    class Failing(PdGravityStep):
+        def step(self, t_s):
+            assert gc.get_freeze_count() > 0
+            raise RuntimeError('controller failed')
+    with pytest.raises(RuntimeError, match='controller failed'):
+        replay_bag(bag, tmp_path / 'b', Failing(), rate_hz=200.0)
+    assert gc.isenabled() and gc.get_freeze_count() == 0
+    gc.disable()
+    try:
+        replay_bag(bag, tmp_path / 'c', PdGravityStep(), rate_hz=200.0)
+        assert not gc.isenabled() and gc.get_freeze_count() == 0
+    finally:
+        gc.enable()
+    gc.freeze()
+    frozen = gc.get_freeze_count()
+    try:
+        replay_bag(bag, tmp_path / 'd', PdGravityStep(), rate_hz=200.0)
+        assert gc.get_freeze_count() > frozen // 2      # still frozen (some died meanwhile)
+    finally:
+        gc.unfreeze()
