@@ -333,8 +333,11 @@ def bench_loop_overhead(law: str, calls: int, delay_compensation: bool = True) -
     (and, to split the overhead, without its delay compensation)."""
     robot = load_robot('rehab4')
     n = robot.nq
-    loop = JointControlLoop(robot, load_loop_params('rehab4', law=law,
-                                                    delay_compensation=delay_compensation))
+    params = load_loop_params('rehab4', law=law, delay_compensation=delay_compensation)
+    loop = JointControlLoop(robot, params)
+    # the law alone is timed on a twin loop's law object: stepping the loop's own would
+    # advance its state (computed torque's integral, VSDH's filters) twice per cycle
+    twin = JointControlLoop(robot, params)
     loop.set_command_delay(0.005)
     q0 = np.deg2rad([-30.0, 20.0, 0.0, 60.0])
     period = 1.0 / loop.params.rate_hz
@@ -342,8 +345,9 @@ def bench_loop_overhead(law: str, calls: int, delay_compensation: bool = True) -
     qs = [q0 + 0.05 * np.sin(0.01 * i + np.arange(n)) for i in range(total)]
     vs = [0.3 * np.cos(0.01 * i + np.arange(n)) for i in range(total)]
     if law == 'vsdh':
-        loop.set_reference(GoalInput(np.array([0.4989, 0.0887, -0.3229]), 0.0))
-        law_step = lambda i: loop.vsdh.step(i * period, qs[i], vs[i])       # noqa: E731
+        for each in (loop, twin):
+            each.set_reference(GoalInput(np.array([0.4989, 0.0887, -0.3229]), 0.0))
+        law_step = lambda i: twin.vsdh.step(i * period, qs[i], vs[i])       # noqa: E731
     else:
         q1 = q0 + 0.3
         times = np.linspace(0.0, 10.0, 101)
@@ -351,15 +355,19 @@ def bench_loop_overhead(law: str, calls: int, delay_compensation: bool = True) -
         ds = 0.5 * np.pi / 10.0 * np.sin(np.pi * times / 10.0)
         traj = JointTrajectoryReference(times, q0 + np.outer(s, q1 - q0),
                                         np.outer(ds, q1 - q0), None, robot.joint_names)
-        loop.set_reference(TrajectoryInput(traj, 0.0, 0.0))
+        for each in (loop, twin):
+            each.set_reference(TrajectoryInput(traj, 0.0, 0.0))
 
         def law_step(i):
             smp = traj.sample(i * period)
-            return loop.tracker.step(i * period, qs[i], vs[i], smp.q, smp.v, smp.a)
+            return twin.tracker.step(i * period, qs[i], vs[i], smp.q, smp.v, smp.a)
 
     def loop_step(i):
         t = i * period
         return loop.step(t, StateInput(qs[i], vs[i], t, robot.joint_names, stamp_s=t - 0.003))
+
+    # the twin's law set up as the loop's first cycle sets up its own (VSDH's plane)
+    twin.step(0.0, StateInput(qs[0], vs[0], 0.0, robot.joint_names, stamp_s=-0.003))
 
     t_law, t_loop = np.empty(total), np.empty(total)
     for i in range(total):
