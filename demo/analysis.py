@@ -123,6 +123,17 @@ def circle_fit(points: np.ndarray) -> dict:
             'off_plane_m': float(np.abs(off_plane).max()), 'normal': normal}
 
 
+def settling_time(t: np.ndarray, err: np.ndarray, radius: float) -> float:
+    """The first time from which `err` stays within `radius` to the end of the run (NaN when
+    it ends outside): a pass through the target that swings out again does not count."""
+    outside = np.flatnonzero(err > radius)
+    if outside.size == 0:
+        return float(t[0])
+    if outside[-1] == len(err) - 1:
+        return float('nan')
+    return float(t[outside[-1] + 1])
+
+
 def reach(run: RunData, robot_name: str, x_d) -> Figures:
     """Paper 001: final error, distance from the plane O-B-B', straightness of B's path."""
     robot = load_robot(robot_name)
@@ -145,10 +156,8 @@ def reach(run: RunData, robot_name: str, x_d) -> Figures:
     f.values['line_deviation_max_mm'] = float(line_dev.max() * 1e3)
     path_len = float(np.sum(np.linalg.norm(np.diff(x, axis=0), axis=1)))
     f.values['path_length_ratio'] = path_len / float(np.linalg.norm(seg))
-    within = np.flatnonzero(err <= 1e-3)
-    f.values['time_to_1mm_s'] = float(t[within[0]]) if within.size else float('nan')
-    f.values['time_to_5mm_s'] = (float(t[np.flatnonzero(err <= 5e-3)[0]])
-                                 if np.any(err <= 5e-3) else float('nan'))
+    f.values['time_to_1mm_s'] = settling_time(t, err, 1e-3)
+    f.values['time_to_5mm_s'] = settling_time(t, err, 5e-3)
     f.series.update(t=t, x=x, err=err, plane=plane, q=js.position)
     return f
 

@@ -10,6 +10,7 @@ Usage: run_demo.py [--out DIR] [--short] [--only NAME ...]
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 import time
@@ -94,8 +95,10 @@ def table_rows(figs: dict) -> list:
         rows.append((f'001 {label}', 'final error / max plane distance / max line deviation',
                      f'{v["final_error_mm"]:.2f} / {v["plane_distance_max_mm"]:.3f} / '
                      f'{v["line_deviation_max_mm"]:.1f} mm', paper))
-        rows.append((f'001 {label}', 'time from motion onset to 5 mm from the target',
-                     f'{v["time_to_5mm_s"]:.2f} s', '-'))
+        settle = v['time_to_5mm_s']
+        rows.append((f'001 {label}', 'time from motion onset until it stays within 5 mm',
+                     f'{settle:.2f} s' if math.isfinite(settle) else 'outside 5 mm at the end',
+                     '-'))
     mn, sf = figs.get('paper002_min_norm'), figs.get('paper002_safety')
     for key, f in (('min_norm', mn), ('safety', sf)):
         if f is None:
