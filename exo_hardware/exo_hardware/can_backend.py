@@ -10,7 +10,11 @@ What it does, as maxon's EPOS4 Firmware Specification and Communication Guide ad
   invalidated; heartbeat producer 0x1017 on each drive and 0x1016 consumer of the master),
   NMT start, then a cycle thread that produces SYNC at `cycle_hz`, the master heartbeat, and
   one synchronous RPDO per drive per cycle (controlword + set-point; CSP adds RPDO2 with the
-  velocity offset 0x60B1, the feed-forward of a position command);
+  velocity offset 0x60B1, the feed-forward of a position command). With `velocity_limit`
+  (the joints' URDF limits; the bridge passes them), a CSP set-point moves by at most
+  `CSP_SLEW_FRACTION` of that velocity times the cycle period from one SYNC to the next, so a
+  set-point that jumps (its writer stalled while the cycle thread kept the SYNCs going) brings
+  the arm there below its velocity limit, not in one cycle;
 - feedback: one or two synchronous TPDOs per drive (statusword, position, torque; velocity,
   error code, mode display);
 - the CiA 402 state machine per drive (`cia402.Cia402Stepper`, one controlword per cycle,
@@ -82,6 +86,11 @@ class CycleStats:
     record: bool = False
 
 
+#: a CSP set-point that jumps is sent at this fraction of the joint's velocity limit: the
+#: supervisor stops the arm at the limit itself, so a drive's overshoot must not reach it
+CSP_SLEW_FRACTION = 0.9
+
+
 class _Axis:
     """Master-side state of one drive."""
 
@@ -99,6 +108,9 @@ class _Axis:
         self.rpdo2 = struct.Struct(fmt2) if fmt2 else None
         self.rpdo2_cob = 0x300 + drive.node_id
         self.set_point = 0          # 607A / 60FF / 6071 in drive units
+        self.sent_point: Optional[int] = None   # CSP: the 607A last sent (rate-limited)
+        self.max_step_inc = 0       # CSP: largest 607A change per SYNC cycle (0: no limit)
+        self.slewed_cycles = 0      # CSP: cycles whose 607A was held back by max_step_inc
         self.torque_offset = 0      # 60B2
         self.velocity_offset = 0    # 60B1 (CSP)
         self.ppm_pending: Optional[int] = None
@@ -151,10 +163,16 @@ class CanBackend(Backend):
                  tpdo_count: int = 2, state_timeout_s: float = 2.0, boot_timeout_s: float = 2.0,
                  heartbeat_timeout_factor: float = 2.5, verify_config: bool = True,
                  summary_period_s: float = 1.0,
-                 emulator_options: Optional[Mapping[str, Any]] = None) -> None:
+                 emulator_options: Optional[Mapping[str, Any]] = None,
+                 velocity_limit: Optional[Sequence[float]] = None) -> None:
         drives = list(drives)
         if not drives:
             raise ConfigError('drive table is empty')
+        if velocity_limit is not None:
+            velocity_limit = [float(v) for v in velocity_limit]
+            if len(velocity_limit) != len(drives) or not all(v > 0.0 for v in velocity_limit):
+                raise ConfigError(f'velocity_limit={velocity_limit} must be {len(drives)} values '
+                                  '> 0 (inf: no limit), one per drive')
         if not 0 < cycle_hz <= 1000.0:
             raise ConfigError(f'{cycle_hz=} outside (0, 1000] Hz')
         period_ms = 1000.0 / cycle_hz
@@ -169,6 +187,7 @@ class CanBackend(Backend):
         if not 1 <= master_node_id <= 127 or master_node_id in {d.node_id for d in drives}:
             raise ConfigError(f'{master_node_id=} must be 1..127 and not a drive node-ID')
         self.drives = drives
+        self.velocity_limit = velocity_limit
         self.names = tuple(d.name for d in drives)
         self.interfaces = frozenset(_PRIMARY[d.mode] for d in drives)
         self.cyclic_position = all(d.mode == OperationMode.CSP for d in drives)
@@ -234,6 +253,11 @@ class CanBackend(Backend):
                 node = canopen.RemoteNode(drive.node_id, epos4_object_dictionary(drive.node_id))
                 self.network.add_node(node)
                 axis = _Axis(drive, node, self.state_timeout_s)
+                if self.velocity_limit is not None and drive.mode == OperationMode.CSP and \
+                        math.isfinite(self.velocity_limit[len(self.axes)]):
+                    axis.max_step_inc = max(1, int(
+                        CSP_SLEW_FRACTION * self.velocity_limit[len(self.axes)] * self.period_s
+                        * abs(drive.increments_per_output_unit())))
                 self.axes.append(axis)
                 self.network.subscribe(0x700 + drive.node_id, self._heartbeat_handler(axis))
                 node.emcy.add_callback(self._emcy_handler(axis))
@@ -538,11 +562,36 @@ class CanBackend(Backend):
                 elif axis.drive.mode == OperationMode.PPM:
                     frames.append((axis.rpdo_cob, axis.rpdo.pack(word, axis.set_point)))
                 else:
-                    frames.append((axis.rpdo_cob, axis.rpdo.pack(word, axis.set_point,
+                    frames.append((axis.rpdo_cob, axis.rpdo.pack(word, self._csp_point(axis),
                                                                  axis.torque_offset)))
                 if axis.rpdo2 is not None:
                     frames.append((axis.rpdo2_cob, axis.rpdo2.pack(axis.velocity_offset)))
         return frames
+
+    def _csp_point(self, axis: _Axis) -> int:
+        """The 607A to send this cycle: a CSP drive moves to each set-point by the next SYNC,
+        so a set-point that jumps (the writer stalled while this thread kept the SYNCs going,
+        or a command far from where the arm is) would move the arm at whatever speed that
+        takes. While operation is enabled the sent set-point therefore moves toward the
+        commanded one by at most `max_step_inc` a cycle (the joint's velocity limit), starting
+        from the measured position; the same set-point otherwise."""
+        if axis.max_step_inc <= 0:
+            return axis.set_point
+        if not (axis.stepper.state == State.OPERATION_ENABLED
+                and axis.stepper.target == State.OPERATION_ENABLED):
+            axis.sent_point = None
+            return axis.set_point
+        sent = axis.position_inc if axis.sent_point is None else axis.sent_point
+        step = axis.set_point - sent
+        limit = axis.max_step_inc
+        if step > limit:
+            sent, axis.slewed_cycles = sent + limit, axis.slewed_cycles + 1
+        elif step < -limit:
+            sent, axis.slewed_cycles = sent - limit, axis.slewed_cycles + 1
+        else:
+            sent = axis.set_point
+        axis.sent_point = sent
+        return sent
 
     def _ppm_bits(self, axis: _Axis) -> int:
         ack = axis.statusword & SW.SETPOINT_ACK
@@ -859,7 +908,8 @@ class CanBackend(Backend):
                               {'statusword': f'0x{axis.statusword:04X}',
                                'mode': axis.drive.mode.name,
                                'error_code': f'0x{axis.error_code:04X}',
-                               'position_increments': str(axis.position_inc)}))
+                               'position_increments': str(axis.position_inc),
+                               'setpoint_rate_limited_cycles': str(axis.slewed_cycles)}))
         return out
 
     def _wait(self, axes: Sequence[_Axis], what: str, fault_aborts: bool = True,

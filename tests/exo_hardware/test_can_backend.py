@@ -130,6 +130,65 @@ def test_csp_positions_arrive_unchanged_in_drive_units(make):
     assert np.array_equal(sample.position, expected)
 
 
+def test_a_csp_set_point_that_jumps_reaches_the_drive_at_the_velocity_limit(make):
+    """A set-point 0.2 rad away (a writer that stalled while SYNC went on) is sent to the drive
+    in steps of at most 0.9 velocity_limit x period, from the measured position; small steps pass
+    unchanged. Without velocity_limit the jump goes out in one cycle (the old behaviour)."""
+    limit = np.full(6, 1.0)                                   # [rad/s]
+    backend = make(six('CSP'), velocity_limit=limit.tolist())
+    backend.enable()
+    for e in backend.emulator.drives:
+        e.record_rpdos = True
+    start = backend.read().position
+    target = start + 0.2
+    backend.write(ActuatorCommand(backend.names, position=target))
+    want = [d.to_increments(v) for d, v in zip(backend.drives, target)]
+    wait_for(lambda: [e.get(0x607A) for e in backend.emulator.drives] == want, timeout_s=20.0,
+             what='the far set-point reached')
+    for i, (d, e) in enumerate(zip(backend.drives, backend.emulator.drives)):
+        received = [r[1][0x607A] for r in e.received if 0x607A in r[1]]
+        steps = np.abs(np.diff(received)) / abs(d.increments_per_output_unit())
+        assert steps.max() <= 0.9 * limit[i] * backend.period_s * (1 + 1e-6)
+        assert len(steps) >= 0.2 / (0.9 * limit[i] * backend.period_s) - 1      # about 22 cycles
+        assert abs(d.from_increments(received[0]) - start[i]) <= limit[i] * backend.period_s
+    assert all(a.slewed_cycles >= 21 for a in backend.axes)
+    # a motion within the limit is sent as commanded
+    before = [len(e.received) for e in backend.emulator.drives]
+    q = target.copy()
+    for k in range(10):
+        q = q + 0.005                                          # 0.5 rad/s at 100 Hz
+        backend.write(ActuatorCommand(backend.names, position=q))
+        time.sleep(0.012)
+    final = [d.to_increments(v) for d, v in zip(backend.drives, q)]
+    wait_for(lambda: [e.get(0x607A) for e in backend.emulator.drives] == final,
+             what='small steps through')
+    for i, e in enumerate(backend.emulator.drives):
+        received = [r[1][0x607A] for r in e.received[before[i]:] if 0x607A in r[1]]
+        steps = np.abs(np.diff(received)) / abs(backend.drives[i].increments_per_output_unit())
+        assert steps.max() <= 0.0051
+
+
+def test_csp_without_velocity_limit_sends_a_jump_at_once(make):
+    backend = make(six('CSP'))
+    backend.enable()
+    for e in backend.emulator.drives:
+        e.record_rpdos = True
+    target = backend.read().position + 0.2
+    backend.write(ActuatorCommand(backend.names, position=target))
+    want = [d.to_increments(v) for d, v in zip(backend.drives, target)]
+    wait_for(lambda: [e.get(0x607A) for e in backend.emulator.drives] == want,
+             what='the set-point')
+    e = backend.emulator.drives[0]
+    received = [r[1][0x607A] for r in e.received if 0x607A in r[1]]
+    assert want[0] in received and len(set(received)) <= 2
+
+
+def test_a_bad_velocity_limit_is_refused():
+    for bad in ([1.0] * 5, [1.0] * 5 + [0.0], [1.0] * 5 + [float('nan')]):
+        with pytest.raises(ConfigError, match='velocity_limit'):
+            CanBackend(six('CSP'), channel=channel(), emulate=True, velocity_limit=bad)
+
+
 def test_csp_feed_forward_arrives_as_velocity_and_torque_offsets(make):
     backend = make(six('CSP'))
     assert backend.interfaces == frozenset({'position'})

@@ -482,6 +482,9 @@ class HardwareBridge(LifecycleNode):
         elif len(p['initial_positions']):
             self.get_logger().info('initial_positions ignored: real drives (emulate false) '
                                    'report where the arm is')
+        if [d.name for d in drives] == list(self.robot.joint_names):
+            # the drives never step a position set-point faster than the joint may move
+            options['velocity_limit'] = joint_limits(self.robot).velocity_max.tolist()
         return CanBackend(drives, interface=p['can.interface'], channel=p['can.channel'],
                           bitrate=int(p['can.bitrate']), cycle_hz=float(p['rate_hz']),
                           heartbeat_ms=int(p['can.heartbeat_ms']), emulate=bool(p['emulate']),
