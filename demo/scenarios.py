@@ -84,13 +84,14 @@ def flatten_params(params: dict, prefix: str = '') -> dict:
     return out
 
 
-STRESS = ('cpu_hogs', 'stop_controller')
+STRESS = ('cpu_hogs', 'stop_controller', 'stop_bridge')
 
 
 class Stress:
     """A busy machine while a scenario moves: `cpu_hogs` runs two busy-looping processes at
-    normal priority; `stop_controller` stops the joint_controller process for 100 ms every
-    0.5 s (SIGSTOP / SIGCONT), as a VM stall or a debugger would."""
+    normal priority; `stop_controller` and `stop_bridge` stop the joint_controller or the
+    hardware_bridge process for 100 ms every 0.5 s (SIGSTOP / SIGCONT), as a VM stall or a
+    debugger would."""
 
     def __init__(self, kind: str, ros) -> None:
         if kind not in STRESS:
@@ -106,7 +107,8 @@ class Stress:
             self.hogs = [subprocess.Popen([sys.executable, '-c', 'while True: pass'])
                          for _ in range(2)]
         else:
-            proc = next(p for p in self.ros.processes if p.name == 'joint_controller')
+            target = 'hardware_bridge' if self.kind == 'stop_bridge' else 'joint_controller'
+            proc = next(p for p in self.ros.processes if p.name == target)
             self._thread = threading.Thread(target=self._stop_loop, args=(proc.proc,),
                                             daemon=True)
             self._thread.start()

@@ -85,13 +85,18 @@ class SimBackend(Backend):
 
     Actuators are the joints, or the cables when `robot.is_cable_driven` (`actuation` 'joint'
     forces joint torques on a cable robot). `clock` gives the monotonic time stamped on samples
-    before the first `poll`.
+    before the first `poll`. `cycle_s` is the bridge's cycle period: a command written in a
+    cycle acts over that cycle's last period, and a longer gap (a stalled bridge) runs on the
+    command in force before it, as drives keep their last set-point while their master stalls.
     """
 
     def __init__(self, robot, config: SimConfig = SimConfig(),
                  initial_positions: Optional[Sequence[float]] = None,
                  clock: Callable[[], float] = time.monotonic,
-                 actuation: Optional[str] = None) -> None:
+                 actuation: Optional[str] = None, cycle_s: Optional[float] = None) -> None:
+        if cycle_s is not None and not (math.isfinite(cycle_s) and cycle_s > 0):
+            raise ConfigError(f'{cycle_s=} must be > 0 (the bridge cycle period [s])')
+        self._cycle_s = cycle_s
         self.robot = robot
         self.config = config
         cables = bool(getattr(robot, 'is_cable_driven', False))
@@ -143,6 +148,7 @@ class SimBackend(Backend):
         self._closed = False
         self._fault_reason = ''
         self._cmd: Optional[ActuatorCommand] = None
+        self._cmd_in_force: Optional[ActuatorCommand] = None   # the one of the last poll
         self._q_hold = self._q.copy()
         self._q_ref = self._q.copy()
         self._v_ref = np.zeros(n)
@@ -166,7 +172,7 @@ class SimBackend(Backend):
         if self._closed:
             raise BridgeStateError('sim backend is closed', 'sim')
         if self._state is not BridgeState.ENABLED:
-            self._cmd = None
+            self._cmd = self._cmd_in_force = None
             self._q_hold = self._q.copy()
             self._restart_reference()
             self._state = BridgeState.ENABLED
@@ -174,7 +180,7 @@ class SimBackend(Backend):
     def disable(self) -> None:
         if self._state is not BridgeState.FAULT:
             self._state = BridgeState.DISABLED
-        self._cmd = None
+        self._cmd = self._cmd_in_force = None
         self._v[:] = 0.0
 
     def quick_stop(self) -> None:
@@ -182,7 +188,7 @@ class SimBackend(Backend):
             self._state = BridgeState.QUICK_STOP
             if self._cmd is not None and self._cmd.interface == 'effort':
                 self._restart_reference()
-            self._cmd = None
+            self._cmd = self._cmd_in_force = None
 
     def reset_fault(self) -> None:
         if self._state is BridgeState.FAULT:
@@ -233,7 +239,19 @@ class SimBackend(Backend):
         if dt > self.config.max_step_s:
             self._lost_s += dt - self.config.max_step_s
             dt = self.config.max_step_s
-        substeps = self.step(dt) if dt > 0 else 0
+        substeps = 0
+        new = self._cmd
+        if (self._cycle_s is not None and dt > 1.5 * self._cycle_s
+                and new is not self._cmd_in_force):
+            old = self._cmd = self._cmd_in_force
+            substeps += self.step(dt - self._cycle_s)
+            self._cmd, dt = new, self._cycle_s
+            if old is not None and old.interface == 'effort' and \
+                    new is not None and new.interface != 'effort':
+                self._restart_reference()       # the servo takes over where the gap left it
+        if dt > 0:
+            substeps += self.step(dt)
+        self._cmd_in_force = self._cmd
         self._t = now_s
         values = {'state': self._state.name, 'substeps': str(substeps),
                   'physics_hz': f'{self.config.physics_hz:g}',
@@ -257,7 +275,7 @@ class SimBackend(Backend):
             return
         if self._state is not BridgeState.FAULT:
             self._state = BridgeState.DISABLED
-        self._cmd = None
+        self._cmd = self._cmd_in_force = None
         self._v[:] = 0.0
         self._closed = True
 
@@ -276,7 +294,7 @@ class SimBackend(Backend):
         """Latch FAULT (tests, demos): the arm is held until reset_fault + enable."""
         self._state = BridgeState.FAULT
         self._fault_reason = reason
-        self._cmd = None
+        self._cmd = self._cmd_in_force = None
 
     def step(self, dt_s: float) -> int:
         """Advance the physics by `dt_s` [s] in ceil(dt_s * physics_hz) equal substeps."""

@@ -45,18 +45,20 @@ def _judged(name, run, figures):
     return values
 
 
-# every closed loop of the demo under both stresses: two busy processes, and the controller
-# stopped 100 ms every 0.5 s (the bridge's command deadline then lets the arm coast 100 ms and
-# holds it until the controller is back)
+# every closed loop of the demo under each stress: two busy processes; the controller stopped
+# 100 ms every 0.5 s (the bridge's command deadline then lets the arm coast 100 ms and holds it
+# until the controller is back); the bridge stopped as long (the sim runs the gap on the last
+# command, as drives keep their set-point while their master stalls)
 STRESSED = [(name, stress) for name in ('paper001_vsdh_constraint', 'paper000_xz_pe',
                                         'paper002_min_norm')
-            for stress in ('cpu_hogs', 'stop_controller')]
+            for stress in scenarios.STRESS]
 STRESS_IDS = [f'{name}-{stress}' for name, stress in STRESSED]
 
 
 @pytest.mark.parametrize('name,stress', STRESSED, ids=STRESS_IDS)
 def test_closed_loop_holds_its_bands_on_a_busy_machine(name, stress, out_dir):
-    """Two busy processes, or the controller stopped 100 ms every 0.5 s: the same bands."""
+    """Two busy processes, or the controller or the bridge stopped 100 ms every 0.5 s: the same
+    bands."""
     run = _run(name, out_dir, stress)
     if name.startswith('paper000'):
         figures = analysis.tracking(run, 'industrial6')

@@ -235,6 +235,55 @@ def test_poll_integrates_the_elapsed_time_and_caps_long_gaps(rehab4):
     assert sim.read().stamp_s == 101.01
 
 
+def _stepped(robot, q0, pieces):
+    """A sim driven by hand: for each (command, dt) write the command and step dt."""
+    sim = enabled(robot, q0)
+    for cmd, dt in pieces:
+        sim.write(cmd)
+        sim.step(dt)
+    return sim
+
+
+def test_a_stalled_bridge_cycle_runs_the_gap_on_the_command_in_force(rehab4):
+    """Drives keep their last set-point while the master stalls: after a 100 ms gap the command
+    written in the late cycle acts over that cycle's last period only, not over the whole gap."""
+    q0 = raised_arm(rehab4)
+    held = ActuatorCommand(rehab4.joint_names, effort=rehab4.gravity_torque(q0))
+    push = ActuatorCommand(rehab4.joint_names, effort=rehab4.gravity_torque(q0) + 2.0)
+    sim = SimBackend(rehab4, initial_positions=q0, cycle_s=1e-3)
+    sim.open()
+    sim.enable()
+    sim.poll(10.0)
+    sim.write(held)
+    sim.poll(10.001)
+    sim.write(push)
+    st = sim.poll(10.101)
+    assert st[0].values['substeps'] == '200'
+    want = _stepped(rehab4, q0, [(held, 0.001), (held, 0.099), (push, 0.001)])
+    np.testing.assert_allclose(sim.q, want.q, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(sim.v, want.v, rtol=0, atol=1e-12)
+    acausal = _stepped(rehab4, q0, [(held, 0.001), (push, 0.1)])
+    assert np.abs(sim.q - acausal.q).max() > 1e-3     # the push over the whole gap: far off
+
+
+def test_an_on_time_cycle_applies_its_command_over_the_whole_interval(rehab4):
+    q0 = raised_arm(rehab4)
+    held = ActuatorCommand(rehab4.joint_names, effort=rehab4.gravity_torque(q0))
+    push = ActuatorCommand(rehab4.joint_names, effort=rehab4.gravity_torque(q0) + 2.0)
+    sim = SimBackend(rehab4, initial_positions=q0, cycle_s=1e-3)
+    sim.open()
+    sim.enable()
+    sim.poll(10.0)
+    sim.write(held)
+    sim.poll(10.001)
+    sim.write(push)
+    sim.poll(10.0024)                 # 1.4 periods: late, but not a stall
+    want = _stepped(rehab4, q0, [(held, 0.001), (push, 0.0014)])
+    np.testing.assert_array_equal(sim.q, want.q)
+    with pytest.raises(ConfigError, match='cycle_s'):
+        SimBackend(rehab4, cycle_s=0.0)
+
+
 def test_close_is_idempotent_and_leaves_it_disabled(rehab4):
     sim = enabled(rehab4, raised_arm(rehab4))
     sim.close()

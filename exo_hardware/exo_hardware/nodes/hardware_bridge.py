@@ -455,7 +455,8 @@ class HardwareBridge(LifecycleNode):
             cfg = SimConfig(physics_hz=p['sim.physics_hz'], damping=p['sim.damping'],
                             coulomb=p['sim.coulomb'], servo_hz=p['sim.servo_hz'],
                             profile_acceleration=p['sim.profile_acceleration'])
-            return SimBackend(self.robot, cfg, initial_positions=list(p['initial_positions']))
+            return SimBackend(self.robot, cfg, initial_positions=list(p['initial_positions']),
+                              cycle_s=1.0 / p['rate_hz'])
         from exo_hardware.can_backend import CanBackend
         from exo_hardware.epos4 import OperationMode, load_drive_table
         drives = load_drive_table(p['drive_table'] or self.robot.name)
@@ -622,7 +623,9 @@ class HardwareBridge(LifecycleNode):
         self._window_cycles += 1
         if self.state is BridgeState.ENABLED:
             # before poll: the sim integrates up to now with what this cycle applies (as a
-            # drive takes its set-point at the SYNC); the forecast starts from the last sample
+            # drive takes its set-point at the SYNC), over one period: a longer gap (this process
+            # stalled) runs on the command in force before it; the forecast starts from the
+            # last sample
             self._apply_commands(now, now_ns, self._joints)
         try:
             polled = list(self.backend.poll(now))
