@@ -75,15 +75,19 @@ class Svd2D:
     """One LAPACK SVD A = U diag(S) V^T of a full-rank (n, n + 2) cable Jacobian, for the
     callers that need T_bar = A^+ tau of several torques on one A (`nullspace_split_2d`,
     `scale_lp.ScaleLP2D.solve`, the allocator's solves of one tick): `jacobian` the array it
-    factorises (checked by identity), u, sv, vt as dgesdd returns them, v_rows = vt as lists,
-    norm = ||A||_2 (the largest singular value)."""
+    factorises (checked by identity), u, sv, vt as dgesdd returns them, norm = ||A||_2 (the
+    largest singular value), head = vt[:n] in vt's Fortran layout (so that `ndarray.dot` makes
+    the BLAS call that @ makes on the view), null_rows = vt[n:] (the nullspace basis) as
+    lists."""
 
-    __slots__ = ('jacobian', 'u', 'sv', 'vt', 'v_rows', 'norm')
+    __slots__ = ('jacobian', 'u', 'sv', 'vt', 'norm', 'head', 'null_rows')
 
     def __init__(self, jacobian: np.ndarray, u: np.ndarray, sv: np.ndarray, vt: np.ndarray,
                  norm: float) -> None:
         self.jacobian, self.u, self.sv, self.vt, self.norm = jacobian, u, sv, vt, norm
-        self.v_rows = vt.tolist()
+        n = sv.shape[0]
+        self.head = np.asfortranarray(vt[:n])
+        self.null_rows = vt[n:].tolist()
 
 
 def svd_2d(jacobian: np.ndarray) -> Optional[Svd2D]:
@@ -114,9 +118,8 @@ def nullspace_split_2d(jacobian: np.ndarray, tau: np.ndarray,
         svd = svd_2d(jacobian)
         if svd is None:
             return None
-    n = svd.sv.shape[0]
-    v = svd.v_rows
-    return (((tau @ svd.u) / svd.sv) @ svd.vt[:n]).tolist(), v[n], v[n + 1]
+    n0, n1 = svd.null_rows
+    return (tau.dot(svd.u) / svd.sv).dot(svd.head).tolist(), n0, n1
 
 
 class MarginSolution:

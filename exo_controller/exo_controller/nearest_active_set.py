@@ -21,6 +21,7 @@ than this needs in all. The unrolled Cholesky solves (`_chol_solve`) also serve
 """
 from __future__ import annotations
 
+from bisect import insort
 from math import isfinite
 from operator import itemgetter, mul
 from typing import Optional
@@ -37,17 +38,27 @@ def nearest_active_set(jacobian: np.ndarray, tau: np.ndarray, lo: list, hi: list
                        bounded: list, tol: float = 1e-10) -> Optional[list]:
     """argmin ||A T - tau||_2 over lo <= T <= hi, started from the active set `bounded`
     ((cable, at its upper bound?) pairs, e.g. the bounds that proved the polygon empty);
-    None unless the end point passes the KKT test (see the module docstring)."""
+    None unless the end point passes the KKT test (see the module docstring). Every entry
+    of the end point is a bound or a sub-problem's value within its bounds, so it needs no
+    clipping."""
     m = jacobian.shape[1]
     jt = jacobian.T
-    gram = (jt @ jacobian).tolist()
-    atb = (jt @ tau).tolist()
-    rest = list(atb)                   # A^T tau - G x_B: the free cables' right-hand side
+    # ndarray.dot makes the same BLAS calls as the @ operator, without the ufunc's overhead
+    gram = jt.dot(jacobian).tolist()
+    atb = jt.dot(tau).tolist()
+    rest = atb                         # A^T tau - G x_B: the free cables' right-hand side
     x = [0.0] * m
     side = [0] * m                     # -1 on t_min, +1 on t_max, 0 free
+    # putting cable j on a bound: x_j, side_j and rest -= G[:, j] x_j (a new list: atb stays)
     for j, upper in bounded:
         if not side[j]:
-            _fix(j, hi[j] if upper else lo[j], 1 if upper else -1, x, side, rest, gram)
+            if upper:
+                value = x[j] = hi[j]
+                side[j] = 1
+            else:
+                value = x[j] = lo[j]
+                side[j] = -1
+            rest = [r - g * value for r, g in zip(rest, gram[j])]
     free = [j for j in range(m) if not side[j]]
     exact = True                       # every sub-problem so far by the plain Cholesky
     # a feasible start as BVLS's: the free cables' least-squares solution, its violators put on
@@ -60,9 +71,13 @@ def nearest_active_set(jacobian: np.ndarray, tau: np.ndarray, lo: list, hi: list
         keep = []
         for zj, j in zip(z, free):
             if zj < lo[j]:
-                _fix(j, lo[j], -1, x, side, rest, gram)
+                value = x[j] = lo[j]
+                side[j] = -1
+                rest = [r - g * value for r, g in zip(rest, gram[j])]
             elif zj > hi[j]:
-                _fix(j, hi[j], 1, x, side, rest, gram)
+                value = x[j] = hi[j]
+                side[j] = 1
+                rest = [r - g * value for r, g in zip(rest, gram[j])]
             else:
                 x[j] = zj
                 keep.append(j)
@@ -74,8 +89,7 @@ def nearest_active_set(jacobian: np.ndarray, tau: np.ndarray, lo: list, hi: list
     for _ in range(_STEPS):
         # x minimises over the free cables; release the bound whose gradient is most wrong
         worst, release = tol, -1
-        for j in range(m):
-            s = side[j]
+        for j, s in enumerate(side):
             if s:
                 g = (sum(map(mul, gram[j], x)) - atb[j]) * s
                 if g >= worst:
@@ -86,8 +100,10 @@ def nearest_active_set(jacobian: np.ndarray, tau: np.ndarray, lo: list, hi: list
                     if not -tol < sum(map(mul, gram[j], x)) - atb[j] < tol:
                         return None
             return x if isfinite(sum(x)) else None     # defensive: NaN compares false above
-        _unfix(release, x, side, rest, gram)
-        free = [j for j in range(m) if not side[j]]
+        value = x[release]             # freed, x_j stays until the next step moves it
+        side[release] = 0
+        rest = [r + g * value for r, g in zip(rest, gram[release])]
+        insort(free, release)
         # step from x toward the sub-problem's minimiser, stopping at the first bound it meets
         while free:
             z, plain = _sub_solve(gram, rest, x, free, lo, hi)
@@ -112,23 +128,11 @@ def nearest_active_set(jacobian: np.ndarray, tau: np.ndarray, lo: list, hi: list
                 return None                    # no progress off the released bound: cycling
             for zj, j in zip(z, free):
                 x[j] += alpha * (zj - x[j])
-            _fix(block, lo[block] if block_side < 0 else hi[block], block_side, x, side, rest,
-                 gram)
+            value = x[block] = lo[block] if block_side < 0 else hi[block]
+            side[block] = block_side
+            rest = [r - g * value for r, g in zip(rest, gram[block])]
             free.remove(block)
     return None
-
-
-def _fix(j: int, value: float, s: int, x: list, side: list, rest: list, gram: list) -> None:
-    """Put cable j on a bound: x_j = value, side_j = s, rest -= G[:, j] value."""
-    x[j], side[j] = value, s
-    rest[:] = [r - g * value for r, g in zip(rest, gram[j])]
-
-
-def _unfix(j: int, x: list, side: list, rest: list, gram: list) -> None:
-    """Free cable j (the reverse of `_fix`; x_j stays until the next step moves it)."""
-    value = x[j]
-    side[j] = 0
-    rest[:] = [r + g * value for r, g in zip(rest, gram[j])]
 
 
 def _sub_solve(gram: list, rest: list, x: list, free: list, lo: list, hi: list) -> tuple:

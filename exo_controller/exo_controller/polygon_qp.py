@@ -280,18 +280,6 @@ def min_sum_2d_lists(t_p: list, n0: list, n1: list, t_min: list, t_max: list,
 
 
 
-def _most_violated(t: list, t_min: list, t_max: list, tol: float) -> tuple:
-    """(violation, cable, -1 below / +1 above) of the bound T violates most by more than
-    `tol`; (tol, -1, 0.0) when none is."""
-    worst, r, sign = tol, -1, 0.0
-    for k, (tk, lo, hi) in enumerate(zip(t, t_min, t_max)):
-        if tk < lo - worst:
-            worst, r, sign = lo - tk, k, -1.0
-        elif tk > hi + worst:
-            worst, r, sign = tk - hi, k, 1.0
-    return worst, r, sign
-
-
 _SIMPLEX_STEPS = 24    # dual simplex pivots before min_sum_2d_simplex hands over to the walk
 _NO_TIE = 10.0         # the optimum's objective rise margin over the tie gap (rounding room)
 
@@ -331,9 +319,17 @@ def min_sum_2d_simplex(t_p: list, n0: list, n1: list, t_min: list, t_max: list, 
         h_j = (t_min[j] if mu_j > 0.0 else t_max[j]) - t_p[j]
         a0 = (h_i * aj1 - h_j * ai1) * inv
         a1 = (ai0 * h_j - aj0 * h_i) * inv
-        t = [x + y * a0 + z * a1 for x, y, z in zip(t_p, n0, n1)]
-        worst, r, r_sign = _most_violated(t, t_min, t_max, tol)
+        # the bound T violates most by more than tol, on T as it is computed (the list only
+        # when it is the optimum)
+        worst, r = tol, -1
+        for k, (x, y, z, lo, hi) in enumerate(zip(t_p, n0, n1, t_min, t_max)):
+            tk = x + y * a0 + z * a1
+            if tk < lo - worst:
+                worst, r, r_sign = lo - tk, k, -1.0
+            elif tk > hi + worst:
+                worst, r, r_sign = tk - hi, k, 1.0
         if r < 0:
+            t = [x + y * a0 + z * a1 for x, y, z in zip(t_p, n0, n1)]
             # rise of the total along line i (away from j) per metre of T, times a lower
             # bound on the length of the edge (no other bound within its slack: |n_k| <= 1)
             slack = min([min(x - lo, hi - x) for k, (x, lo, hi) in
@@ -390,32 +386,55 @@ def min_norm_2d_dual(t_p: list, n0: list, n1: list, t_min: list, t_max: list,
     t_u = [t + x * a0 + y * a1 for t, x, y in zip(t_p, n0, n1)]
     d0 = d1 = 0.0                        # a - a_u
     active = []                          # [cable, outward normal g0, g1, multiplier, upper?]
-    t = t_u
-    for _ in range(_DUAL_STEPS):
-        worst, r, sign = _most_violated(t, t_min, t_max, tol)
-        if r < 0:
-            return t
+    for iteration in range(_DUAL_STEPS):
+        # the bound T = t_u + N (a - a_u) violates most by more than tol, on T as it is
+        # computed (the list only when it is the answer)
+        worst, r = tol, -1
+        if iteration:
+            for k, (x, y, w, lo, hi) in enumerate(zip(t_u, n0, n1, t_min, t_max)):
+                tk = x + y * d0 + w * d1
+                if tk < lo - worst:
+                    worst, r, sign = lo - tk, k, -1.0
+                elif tk > hi + worst:
+                    worst, r, sign = tk - hi, k, 1.0
+            if r < 0:
+                return [x + y * d0 + w * d1 for x, y, w in zip(t_u, n0, n1)]
+        else:
+            for k, (tk, lo, hi) in enumerate(zip(t_u, t_min, t_max)):
+                if tk < lo - worst:
+                    worst, r, sign = lo - tk, k, -1.0
+                elif tk > hi + worst:
+                    worst, r, sign = tk - hi, k, 1.0
+            if r < 0:
+                return t_u
         g0, g1 = sign * n0[r], sign * n1[r]
         violation, added = worst, 0.0
         while True:
-            if not active:
-                z0, z1, rho = g0, g1, ()
-            elif len(active) == 1:
-                _, p0, p1, _, _ = active[0]
-                pp = p0 * p0 + p1 * p1
-                rho = ((g0 * p0 + g1 * p1) / pp,)
-                z0, z1 = g0 - rho[0] * p0, g1 - rho[0] * p1
-            else:
-                (_, p0, p1, _, _), (_, q0, q1, _, _) = active
-                det = p0 * q1 - p1 * q0
-                rho = ((g0 * q1 - g1 * q0) / det, (p0 * g1 - p1 * g0) / det)
-                z0 = z1 = 0.0
-            zz = z0 * z0 + z1 * z1
-            full = violation / zz if zz > _PARALLEL else _INF
+            # the step direction z in a and the active multipliers' rates rho, by the number
+            # of active bounds; the first multiplier to reach 0 blocks a partial step
             partial, block = _INF, -1
-            for index, (entry, coef) in enumerate(zip(active, rho)):
-                if coef > 0.0 and entry[3] / coef < partial:
-                    partial, block = entry[3] / coef, index
+            if not active:
+                z0, z1 = g0, g1
+                zz = z0 * z0 + z1 * z1
+            elif len(active) == 1:
+                e0 = active[0]
+                p0, p1 = e0[1], e0[2]
+                rho0 = (g0 * p0 + g1 * p1) / (p0 * p0 + p1 * p1)
+                z0, z1 = g0 - rho0 * p0, g1 - rho0 * p1
+                zz = z0 * z0 + z1 * z1
+                if rho0 > 0.0 and e0[3] / rho0 < partial:
+                    partial, block = e0[3] / rho0, 0
+            else:
+                e0, e1 = active
+                p0, p1, q0, q1 = e0[1], e0[2], e1[1], e1[2]
+                det = p0 * q1 - p1 * q0
+                rho0, rho1 = (g0 * q1 - g1 * q0) / det, (p0 * g1 - p1 * g0) / det
+                z0 = z1 = zz = 0.0
+                if rho0 > 0.0 and e0[3] / rho0 < partial:
+                    partial, block = e0[3] / rho0, 0
+                if rho1 > 0.0 and e1[3] / rho1 < partial:
+                    partial, block = e1[3] / rho1, 1
+            full = violation / zz if zz > _PARALLEL else _INF
             if full == _INF and partial == _INF:
                 if certificate is not None:
                     certificate[:] = [(e[0], e[4]) for e in active] + [(r, sign > 0.0)]
@@ -425,11 +444,12 @@ def min_norm_2d_dual(t_p: list, n0: list, n1: list, t_min: list, t_max: list,
             d1 -= step * z1
             violation -= step * zz
             added += step
-            for entry, coef in zip(active, rho):
-                entry[3] -= step * coef
+            if active:
+                e0[3] -= step * rho0
+                if len(active) == 2:
+                    e1[3] -= step * rho1
             if full <= partial:
                 active.append([r, g0, g1, added, sign > 0.0])
                 break
             del active[block]
-        t = [x + y * d0 + w * d1 for x, y, w in zip(t_u, n0, n1)]
     return _nearest_on_violated_lines(t_u, n0, n1, t_min, t_max, tol)

@@ -87,7 +87,7 @@ class AllocationMethod(str, enum.Enum):
     SAFETY = 'safety'
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, init=False)
 class AllocationResult:
     """One allocation.
 
@@ -105,6 +105,14 @@ class AllocationResult:
     solve_time_s: float
     status: str
     scale: float = 1.0
+
+    def __init__(self, tensions_n: np.ndarray, feasible: bool, residual_nm: float,
+                 margin_n: float, method: str, solve_time_s: float, status: str,
+                 scale: float = 1.0) -> None:
+        # one per solve: a dict update, not the frozen dataclass's setattr per field
+        self.__dict__.update(tensions_n=tensions_n, feasible=feasible, residual_nm=residual_nm,
+                             margin_n=margin_n, method=method, solve_time_s=solve_time_s,
+                             status=status, scale=scale)
 
 
 class TensionSolver:
@@ -128,6 +136,8 @@ class TensionSolver:
         if not residual_tol_nm > 0.0:
             raise ControllerInputError(f'{residual_tol_nm=} must be > 0')
         self.n_joints, self.n_cables = n_joints, n_cables
+        self._method_name = self.method.value
+        self._shape = (n_joints, n_cables)
         self.t_min, self.t_max = check_bounds(t_min, t_max, n_cables)
         self.residual_tol_nm = float(residual_tol_nm)
         self.exact_2d = bool(exact_2d)
@@ -250,15 +260,20 @@ class TensionSolver:
         proved the polygon empty (accepted only at the unique minimiser, scipy's T)."""
         if defer_nearest:
             return None
-        t_bar = split[0]
-        x = None
-        if not self._certificate:      # e.g. min_sum's walk decided: the dual QP proves it too
-            min_norm_2d_dual(*split, self._lo, self._hi, self._bound_tol, self._certificate)
-        if self._certificate:
-            x = _bvls(jac, tau, self._lo, self._hi, x0=t_bar, bounded=self._certificate)
-        if x is None:
-            x = _bvls(jac, tau, self._lo, self._hi, x0=t_bar)
-        t, residual, margin = self._clip_and_check(rows, tau_list, x)
+        lo, hi, certificate = self._lo, self._hi, self._certificate
+        if not certificate:            # e.g. min_sum's walk decided: the dual QP proves it too
+            min_norm_2d_dual(*split, lo, hi, self._bound_tol, certificate)
+        t = nearest_active_set(jac, tau, lo, hi, certificate) if certificate else None
+        if t is not None:              # within the bounds already: no clipping
+            residual, margin = self._residual_margin(rows, tau_list, t)
+        else:
+            t_bar = split[0]
+            x = None
+            if certificate:
+                x = _bvls(jac, tau, lo, hi, x0=t_bar, bounded=certificate, active_set=False)
+            if x is None:
+                x = _bvls(jac, tau, lo, hi, x0=t_bar)
+            t, residual, margin = self._clip_and_check(rows, tau_list, x)
         if not isfinite(residual + margin):
             tensions, feasible, status = self._nearest(jac, tau)
             return self._result(jac, tau, tensions, feasible, status, start)
@@ -266,7 +281,7 @@ class TensionSolver:
         arr = np.array(t)
         arr.setflags(write=False)
         return AllocationResult(tensions_n=arr, feasible=feasible, residual_nm=residual,
-                                margin_n=margin, method=self.method.value,
+                                margin_n=margin, method=self._method_name,
                                 solve_time_s=time.perf_counter() - start,
                                 status='feasible: bvls' if feasible else 'infeasible: bvls')
 
@@ -636,7 +651,7 @@ class TensionSolver:
         or nan in any entry makes it non-finite), `_check`'s own when that fails."""
         jac = np.asarray(jacobian, dtype=float)
         tau_arr = np.asarray(tau, dtype=float)
-        if jac.shape != (self.n_joints, self.n_cables) or tau_arr.shape != (self.n_joints,):
+        if jac.shape != self._shape or tau_arr.shape != self._shape[:1]:
             self._check(jac, tau_arr)
         rows, tau_list = jac.tolist(), tau_arr.tolist()
         if not isfinite(sum(map(sum, rows)) + sum(tau_list)):
@@ -647,9 +662,13 @@ class TensionSolver:
         """Tensions clipped to the bounds, max |A T - tau| and the margin, in plain floats."""
         lo, hi = self._lo, self._hi
         t = [low if x < low else high if x > high else x for x, low, high in zip(tensions, lo, hi)]
-        margin = min(min(map(sub, t, lo)), min(map(sub, hi, t)))
-        residual = max([abs(sum(map(mul, row, t)) - b) for row, b in zip(rows, tau_list)])
-        return t, residual, margin
+        return (t, *self._residual_margin(rows, tau_list, t))
+
+    def _residual_margin(self, rows, tau_list, t):
+        """max |A T - tau| [N m] and the margin [N] of tensions T within the bounds, in plain
+        floats."""
+        margin = min(min(map(sub, t, self._lo)), min(map(sub, self._hi, t)))
+        return max([abs(sum(map(mul, row, t)) - b) for row, b in zip(rows, tau_list)]), margin
 
     def _result_lists(self, rows, tau_list, tensions, status, start):
         """`_result` for a polygon solution given as plain floats; None when its residual is
@@ -661,7 +680,7 @@ class TensionSolver:
         arr = np.array(t)
         arr.setflags(write=False)
         return AllocationResult(tensions_n=arr, feasible=True, residual_nm=residual,
-                                margin_n=margin, method=self.method.value,
+                                margin_n=margin, method=self._method_name,
                                 solve_time_s=time.perf_counter() - start, status=status)
 
     def _result(self, jac, tau, tensions, feasible, status, start) -> AllocationResult:
@@ -673,7 +692,7 @@ class TensionSolver:
         margin = float(np.minimum(t - self.t_min, self.t_max - t).min())
         t.setflags(write=False)
         return AllocationResult(tensions_n=t, feasible=feasible, residual_nm=residual,
-                                margin_n=margin, method=self.method.value,
+                                margin_n=margin, method=self._method_name,
                                 solve_time_s=time.perf_counter() - start, status=status)
 
 
@@ -791,7 +810,7 @@ def bounded_least_squares(jacobian: np.ndarray, tau: np.ndarray, t_min: np.ndarr
 
 def _bvls(jacobian: np.ndarray, tau: np.ndarray, lo: list, hi: list,
           tol: float = 1e-10, x0: Optional[list] = None,
-          bounded: Optional[list] = None) -> Optional[list]:
+          bounded: Optional[list] = None, active_set: bool = True) -> Optional[list]:
     """argmin ||A T - tau||_2 over t_min <= T <= t_max: the same steps as scipy's
     `lsq_linear(A, tau, (t_min, t_max), method='bvls')` (Stark-Parker BVLS, its initialisation,
     stopping rules and iteration limit), so the same T, also where the minimiser is not unique.
@@ -811,9 +830,10 @@ def _bvls(jacobian: np.ndarray, tau: np.ndarray, lo: list, hi: list,
     rounding wherever the minimiser is unique (a strictly convex residual: always
     generically; cable4's structural zeros give segments of minimisers now and then, where
     this end point may be another point of the segment, with the same residual); else None
-    (run without the guess).
+    (run without the guess). `active_set=False` skips the active-set method (the caller ran
+    it and it gave None).
     """
-    if bounded is not None:
+    if bounded is not None and active_set:
         x = nearest_active_set(jacobian, tau, lo, hi, bounded, tol)
         if x is not None:
             return x

@@ -250,3 +250,22 @@ def test_safety_reaches_the_optimum_of_a_cold_socp_along_a_motion(robot):
         assert np.all(res.tensions_n >= lo - BOUND_TOL) and np.all(res.tensions_n <= hi + BOUND_TOL)
         compared += 1
     assert compared >= 30
+
+
+def test_allocation_result_is_a_frozen_dataclass_with_a_default_scale():
+    """The hand-written __init__ (a dict update) keeps the dataclass: fields in order, scale
+    1.0 by default, equality by value, frozen, `dataclasses.replace`."""
+    import dataclasses
+    from exo_controller.tension import AllocationResult
+    t = np.array([1.0, 2.0])
+    a = AllocationResult(t, True, 0.0, 1.0, 'min_norm', 1e-6, 'polygon min_norm')
+    b = AllocationResult(tensions_n=t, feasible=True, residual_nm=0.0, margin_n=1.0,
+                         method='min_norm', solve_time_s=1e-6, status='polygon min_norm')
+    assert a == b and a.scale == 1.0
+    assert [f.name for f in dataclasses.fields(a)] == [
+        'tensions_n', 'feasible', 'residual_nm', 'margin_n', 'method', 'solve_time_s',
+        'status', 'scale']
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        a.feasible = False
+    assert dataclasses.replace(a, scale=0.5).scale == 0.5
+    assert 'scale=1.0' in repr(a)

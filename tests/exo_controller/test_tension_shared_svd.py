@@ -91,6 +91,30 @@ def test_split_from_a_shared_svd_is_bit_identical_to_a_fresh_one(robot):
     assert checked >= 8000 and rank_deficient >= 500, (checked, rank_deficient)
 
 
+def test_split_is_bit_identical_to_the_matmul_formula(robot):
+    """`nullspace_split_2d` by `ndarray.dot` on `Svd2D.head` (vt[:n] in Fortran layout) gives
+    the bits of the former (((tau @ U) / S) @ vt[:n]) and vt's last two rows."""
+    rng = np.random.default_rng(72)
+    checked = 0
+    for k in range(3000):
+        if k % 3 == 0:
+            jac = robot.cable_jacobian(rng.uniform(robot.lower, robot.upper))
+        else:
+            jac = random_jacobian(rng, int(rng.integers(1, 6)), ('plain', 'zeros')[k % 2])
+        svd = svd_2d(jac)
+        if svd is None:
+            continue
+        n = jac.shape[0]
+        assert svd.head.flags.f_contiguous
+        np.testing.assert_array_equal(svd.head, svd.vt[:n])
+        for tau in rng.normal(scale=3.0, size=(2, n)):
+            t_bar, n0, n1 = nullspace_split_2d(jac, tau, svd)
+            assert t_bar == (((tau @ svd.u) / svd.sv) @ svd.vt[:n]).tolist()
+            assert (n0, n1) == (svd.vt[n].tolist(), svd.vt[n + 1].tolist())
+            checked += 1
+    assert checked >= 5000, checked
+
+
 def test_scale_lp_from_a_shared_svd_is_bit_identical_to_a_fresh_one(robot):
     rng = np.random.default_rng(71)
     lo, hi = robot.tension_min, robot.tension_max
