@@ -23,7 +23,9 @@
   <exec_depend>pinocchio</exec_depend>
 
   <!-- osqp, clarabel and canopen have no rosdep key in ros/rosdistro (checked rosdep/python.yaml, 2026-08);
-       they come from requirements.txt (pip). -->
+       they come from requirements.txt (pip). numba (compiled kernels of the delay predictor and
+       the nearest-tensions solver) also comes from requirements.txt, pinned to the version the
+       kernels are tested with. -->
 
   <test_depend>python3-pytest</test_depend>
 
