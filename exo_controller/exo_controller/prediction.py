@@ -19,19 +19,109 @@ disturbance observer); it is bounded by `max_bias_rad_s2`. The prediction read i
 previous cycle made from the previous measurement: it reaches that cycle's time plus the
 command delay, so it covers the next measurement's stamp and `observe` integrates nothing,
 unless the states stalled (then, and after a reset, the window is integrated).
+
+The substeps and the bias update run compiled (`compiled.njit`: `_segment` and `_bias_update`
+are compiled, or loaded from numba's cache, at import, never inside a cycle): in plain Python
+the predictor alone cost about 1.7 times a computed-torque law. The compiled
+code is the same arithmetic in the same order as the vector form the tests hold it to, bit
+for bit, and its own source run by the interpreter gives the same bits.
 """
 from __future__ import annotations
 
-import bisect
 import math
 from typing import Optional, Tuple
 
+import numba
 import numpy as np
 import pinocchio as pin
 
+from .compiled import njit
 from .errors import ControllerInputError
 
 __all__ = ['StatePredictor']
+
+_F8_1D = numba.float64[::1]
+_F8_2D = numba.float64[:, ::1]
+_BIAS_ARGS = (_F8_1D, _F8_1D, _F8_2D, numba.int64, numba.float64, numba.float64,
+              numba.float64, numba.float64)
+
+
+@njit(numba.void(*_BIAS_ARGS))
+def _bias_update(bias, v, trajectory, k, frac, alpha, dt, limit):  # pragma: no cover (compiled)
+    """bias = clip(bias + alpha (v - v_pred) / dt, +-limit) per joint, in place (a NaN stays
+    NaN), v_pred linear between trajectory's columns k and k + 1 (k < 0: column 0 is v_pred)."""
+    for r in range(bias.shape[0]):
+        if k < 0:
+            p_r = trajectory[r, 0]
+        else:
+            p_r = trajectory[r, k] + frac * (trajectory[r, k + 1] - trajectory[r, k])
+        b = bias[r] + alpha * ((v[r] - p_r) / dt)
+        bias[r] = limit if b > limit else (-limit if b < -limit else b)
+
+
+@njit(numba.int64(_F8_1D, _F8_1D, numba.float64, numba.int64, numba.float64, _F8_1D, _F8_2D,
+                  numba.int64, numba.int64, numba.int64, _F8_2D, _F8_1D, _F8_1D, _F8_2D,
+                  numba.boolean, _F8_2D, numba.int64, numba.boolean, *_BIAS_ARGS[1:]))
+def _segment(q, v, h, n_sub, t_act, sent, taus, count, history, i, minv, nle, bias, limits,
+             friction, trajectory, column, pending, v_meas, previous, k_prev, frac, alpha, dt,
+             limit):  # pragma: no cover (compiled)
+    """`n_sub` substeps of one model segment from (q, v), both changed in place, the first
+    substep number `column` of the prediction: per substep k the command acting at its middle
+    t_act + k h (the last of the kept commands sent[max(count - history, 0):count] sent by
+    then, searched from index i, or from the first if i < 0), its velocity step
+    h (M^-1 tau + (-M^-1 nle + bias)), the friction and the hard stops (`limits`' rows: lower,
+    upper, viscous, Coulomb); the substep velocities go to trajectory[:, column + 1 ...]
+    (and v to its column 0 when column is 0). With `pending`, the bias is first updated in
+    place by `_bias_update` with the rest of the arguments. Returns the last command index."""
+    if pending:
+        _bias_update(bias, v_meas, previous, k_prev, frac, alpha, dt, limit)
+    n = q.shape[0]
+    last = count - 1
+    if i < 0:
+        first = max(count - history, 0)
+        i = first + max(np.searchsorted(sent[first:count], t_act, side='right') - 1, 0)
+    f = -np.dot(minv, nle)
+    for r in range(n):
+        f[r] = f[r] + bias[r]
+    dv = np.empty(n)
+    if column == 0:
+        for r in range(n):
+            trajectory[r, 0] = v[r]
+    current = -1
+    for k in range(n_sub):
+        t_k = t_act + (column + k) * h
+        while i < last and sent[i + 1] <= t_k:
+            i += 1
+        if i != current:
+            a = np.dot(minv, taus[i])
+            for r in range(n):
+                dv[r] = h * (a[r] + f[r])
+            current = i
+        for r in range(n):
+            v_r = v[r] + dv[r]
+            if friction:    # viscous (implicit) and sticking Coulomb friction, as the arm has
+                v_r = v_r * (1.0 / (1.0 + h * limits[2, r] * minv[r, r]))
+                stick = h * limits[3, r] * minv[r, r]
+                if v_r > stick:
+                    v_r = v_r - stick
+                elif v_r < -stick:
+                    v_r = v_r + stick
+                else:       # sticks (a NaN stays NaN)
+                    v_r = v_r - v_r
+            q_r = q[r] + h * v_r
+            if q_r < limits[0, r]:      # the hard stops, as the arm has them
+                q_r = limits[0, r]
+                v_r = v_r if v_r > 0.0 else 0.0
+            elif q_r > limits[1, r]:
+                q_r = limits[1, r]
+                v_r = v_r if v_r < 0.0 else 0.0
+            q[r] = q_r
+            v[r] = v_r
+            trajectory[r, column + 1 + k] = v_r
+    return i
+
+
+_NO_TRAJECTORY = np.zeros((1, 2))
 
 
 class StatePredictor:
@@ -52,37 +142,69 @@ class StatePredictor:
         for name, val in (('step_s', step_s), ('max_horizon_s', max_horizon_s)):
             if not (math.isfinite(val) and val > 0.0):
                 raise ControllerInputError(f'prediction {name}={val} must be finite and > 0')
+        if int(history) < 1:
+            raise ControllerInputError(f'prediction history={history} must be >= 1')
         self.model = robot.model
         self.data = robot.model.createData()
         self.step_s = float(step_s)
         self.max_horizon_s = float(max_horizon_s)
-        self.lower = np.asarray(robot.lower, dtype=float)
-        self.upper = np.asarray(robot.upper, dtype=float)
-        self._lower, self._upper = self.lower.tolist(), self.upper.tolist()
+        self.lower = np.array(robot.lower, dtype=float)
+        self.upper = np.array(robot.upper, dtype=float)
         self._history = int(history)
-        self._sent: list = []          # send times [s], increasing
-        self._tau: list = []
+        # the commands: send times [s], increasing, and torques, in buffers twice the history
+        # long, compacted when full; the kept ones are the last `history` of the _count rows
+        self._sent_buf = np.empty(2 * self._history)
+        self._tau_buf = np.empty((2 * self._history, robot.nq))
+        self._count = 0
         self.bias_time_constant_s = float(bias_time_constant_s)
         self.max_bias_rad_s2 = float(max_bias_rad_s2)
-        self.bias = np.zeros(robot.nq)
-        self.viscous = np.broadcast_to(np.asarray(viscous_friction, dtype=float), (robot.nq,))
-        self.coulomb = np.broadcast_to(np.asarray(coulomb_friction, dtype=float), (robot.nq,))
+        self._bias = np.zeros(robot.nq)
+        # an update of the bias `observe` leaves to the next prediction (one compiled call):
+        # (v measured, the trajectory v_pred is read off, column, fraction, alpha, dt)
+        self._pending: Optional[tuple] = None
+        self.viscous = np.array(np.broadcast_to(np.asarray(viscous_friction, dtype=float),
+                                                (robot.nq,)))
+        self.coulomb = np.array(np.broadcast_to(np.asarray(coulomb_friction, dtype=float),
+                                                (robot.nq,)))
         for name, arr in (('viscous_friction', self.viscous), ('coulomb_friction', self.coulomb)):
             if not np.all(np.isfinite(arr)) or np.any(arr < 0.0):
                 raise ControllerInputError(f'prediction {name}={arr.tolist()} must be >= 0')
         self._friction = bool(np.any(self.viscous > 0) or np.any(self.coulomb > 0))
-        self._viscous, self._coulomb = self.viscous.tolist(), self.coulomb.tolist()
+        self._limits = np.array([self.lower, self.upper, self.viscous, self.coulomb])
         self._last: Optional[tuple] = None     # the previous measurement (q, v, stamp)
         self._terms_key: Optional[tuple] = None
         self._terms: Optional[tuple] = None
-        # the last prediction: (stamp, horizon, q, v it started from, substep h, per joint the
-        # velocities at the substep ends, the first the start's)
+        # the last prediction: (stamp, horizon, q, v it started from, substep h, the
+        # velocities per joint at the substep ends (n, substeps + 1), the first the start's)
         self._prediction: Optional[tuple] = None
+
+    @property
+    def bias(self) -> np.ndarray:
+        """The acceleration bias per joint [rad/s^2] (see `observe`), a copy."""
+        if self._pending is not None:
+            self._apply_pending()
+        return self._bias.copy()
+
+    @bias.setter
+    def bias(self, value) -> None:
+        self._pending = None
+        self._bias = np.array(value, dtype=float).reshape(self._bias.shape)
+
+    @property
+    def _sent(self) -> np.ndarray:
+        """The kept commands' send times [s] (a view)."""
+        return self._sent_buf[max(self._count - self._history, 0):self._count]
+
+    @property
+    def _tau(self) -> np.ndarray:
+        """The kept commands' torques [N m], one row each (a view)."""
+        return self._tau_buf[max(self._count - self._history, 0):self._count]
 
     def reset(self) -> None:
         """Forget the command history and the bias (e.g. after a state fault)."""
-        self._sent, self._tau = [], []
-        self.bias[:] = 0.0
+        self._count = 0
+        self._bias = np.zeros(self._bias.shape[0])
+        self._pending = None
         self._last = None
         self._prediction = None
 
@@ -90,7 +212,7 @@ class StatePredictor:
         """Take `other`'s friction and horizon, keeping this one's history and bias."""
         self.max_horizon_s = other.max_horizon_s
         self.viscous, self.coulomb, self._friction = other.viscous, other.coulomb, other._friction
-        self._viscous, self._coulomb = other._viscous, other._coulomb
+        self._limits = np.array([self.lower, self.upper, self.viscous, self.coulomb])
         self._terms_key = None
         self._prediction = None
 
@@ -102,45 +224,53 @@ class StatePredictor:
         prediction without it plus b dt): b += alpha (r - b), alpha = dt / (dt + tau). v_pred is
         read off the last `predict`'s substeps when it started from the previous measurement
         and reached this one (linear between the two substep ends around it), else integrated.
+        The update itself runs in the next `predict`'s compiled call (or when `bias` is read).
         q, v: arrays, or lists of floats (taken as they are, the joint controller's form).
         """
+        if self._pending is not None:
+            self._apply_pending()
         v_list = list(v) if type(v) is list else np.asarray(v, dtype=float).tolist()
         last, self._last = self._last, (list(q) if type(q) is list else
                                         np.asarray(q, dtype=float).tolist(), v_list,
                                         float(stamp_s))
-        if last is None or not self._tau:
+        if last is None or not self._count:
             return
         dt = stamp_s - last[2]
         if not 0.0 < dt <= self.max_horizon_s:
             return
-        bias = self.bias.tolist()
         pred = self._prediction
         if (pred is not None and pred[0] == last[2] and dt <= pred[1] and pred[2] == last[0]
                 and pred[3] == last[1]):
-            h, trajectory = pred[4], pred[5]
-            x = dt / h
-            k = min(int(x), len(trajectory[0]) - 2)
-            frac = x - k
-            v_pred = [vs[k] + frac * (vs[k + 1] - vs[k]) for vs in trajectory]
+            x = dt / pred[4]
+            k = int(x)
+            if k > pred[6]:
+                k = pred[6]
+            self._pending = (np.array(v_list), pred[5], k, x - k,
+                             dt / (dt + self.bias_time_constant_s), dt)
         else:
-            v_pred = self._euler(last[0], last[1], last[2], dt, command_delay_s, bias)[1]
-        alpha = dt / (dt + self.bias_time_constant_s)
-        limit = self.max_bias_rad_s2
-        neg_limit = -limit
-        # per joint: clip(bias + alpha (v - v_pred) / dt, +-limit) (a NaN stays NaN)
-        for i, (b, v_i, p_i) in enumerate(zip(bias, v_list, v_pred)):
-            b = b + alpha * ((v_i - p_i) / dt)
-            bias[i] = limit if b > limit else (neg_limit if b < neg_limit else b)
-        self.bias = np.array(bias)
+            v_pred = self._euler(last[0], last[1], last[2], dt, command_delay_s, self._bias)[1]
+            self._pending = (np.array(v_list), v_pred.reshape(-1, 1), -1, 0.0,
+                             dt / (dt + self.bias_time_constant_s), dt)
+
+    def _apply_pending(self) -> None:
+        v_meas, trajectory, k, frac, alpha, dt = self._pending
+        self._pending = None
+        _bias_update(self._bias, v_meas, trajectory, k, frac, alpha, dt, self.max_bias_rad_s2)
 
     def record(self, sent_s: float, tau: np.ndarray) -> None:
         """A torque command sent at `sent_s` (loop time base)."""
-        if self._sent and sent_s < self._sent[-1]:
+        count = self._count
+        if count and sent_s < self._sent_buf[count - 1]:
             self.reset()
-        self._sent.append(float(sent_s))
-        self._tau.append(np.array(tau, dtype=float))
-        if len(self._sent) > self._history:
-            del self._sent[0], self._tau[0]
+            count = 0
+        elif count == self._sent_buf.shape[0]:
+            keep = self._history - 1
+            self._sent_buf[:keep] = self._sent_buf[count - keep:count]
+            self._tau_buf[:keep] = self._tau_buf[count - keep:count]
+            count = keep
+        self._sent_buf[count] = sent_s
+        self._tau_buf[count] = tau
+        self._count = count + 1
 
     def predict(self, q, v, stamp_s: float, until_s: float,
                 command_delay_s: float) -> Tuple[np.ndarray, np.ndarray, float]:
@@ -149,43 +279,37 @@ class StatePredictor:
         Without any command recorded, or for a horizon <= 0, the measured state is returned.
         """
         horizon = min(until_s - stamp_s, self.max_horizon_s)
-        if horizon <= 0.0 or not self._tau:
+        if horizon <= 0.0 or not self._count:
             return np.array(q, dtype=float), np.array(v, dtype=float), 0.0
         q = list(q) if type(q) is list else np.asarray(q, dtype=float).tolist()
         v = list(v) if type(v) is list else np.asarray(v, dtype=float).tolist()
         q_end, v_end, h, trajectory = self._euler(q, v, stamp_s, horizon, command_delay_s,
-                                                  self.bias.tolist())
-        self._prediction = (float(stamp_s), horizon, q, v, h, trajectory)
-        return np.array(q_end), np.array(v_end), horizon
+                                                  self._bias, self._pending)
+        self._pending = None
+        self._prediction = (float(stamp_s), horizon, q, v, h, trajectory,
+                            trajectory.shape[1] - 2)
+        return q_end, v_end, horizon
 
-    def _model_terms(self, q: list, v: list) -> tuple:
-        """(M(q)^-1, -M(q)^-1 h(q, v) with h = C(q, v) v + g(q), diag(M(q)^-1)) at one state,
-        the last two as lists; the newest measured state's are kept (`observe`, when it has to
-        integrate, starts from the state the previous `predict` started from)."""
-        if self._terms_key != (q, v):
-            self._terms_key, self._terms = (list(q), list(v)), self._evaluate(q, v)
-        return self._terms
-
-    def _evaluate(self, q: list, v: list) -> tuple:
-        q_arr = np.array(q)
-        minv = pin.computeMinverse(self.model, self.data, q_arr)
-        nle = pin.nonLinearEffects(self.model, self.data, q_arr, np.array(v))
-        return minv, (-minv.dot(nle)).tolist(), minv.diagonal().tolist()
+    def _evaluate(self, q: np.ndarray, v: np.ndarray) -> tuple:
+        """(M(q)^-1, h(q, v) = C(q, v) v + g(q)) at one state (arrays)."""
+        return (pin.computeMinverse(self.model, self.data, q),
+                pin.nonLinearEffects(self.model, self.data, q, v))
 
     def _integrate(self, q, v, t: float, horizon: float, command_delay_s: float, bias=None,
                    lists: bool = False):
         """`_euler` from (q, v) at `t`: fresh arrays (q, v), or lists if `lists`."""
         q_list = list(q) if type(q) is list else np.asarray(q, dtype=float).tolist()
         v_list = list(v) if type(v) is list else np.asarray(v, dtype=float).tolist()
-        bias_list = None if bias is None else np.asarray(bias, dtype=float).tolist()
-        q_list, v_list = self._euler(q_list, v_list, t, horizon, command_delay_s, bias_list)[:2]
-        return (q_list, v_list) if lists else (np.array(q_list), np.array(v_list))
+        bias = np.zeros(len(q_list)) if bias is None else np.array(bias, dtype=float)
+        q_end, v_end = self._euler(q_list, v_list, t, horizon, command_delay_s, bias)[:2]
+        return (q_end.tolist(), v_end.tolist()) if lists else (q_end, v_end)
 
     def _euler(self, q: list, v: list, t: float, horizon: float, command_delay_s: float,
-               bias: Optional[list]) -> tuple:
+               bias: np.ndarray, pending: Optional[tuple] = None) -> tuple:
         """Semi-implicit Euler over `horizon` from (q, v) at `t` (lists, not changed):
-        (q, v) at the end as lists, the substep h and per joint the velocities at the substep
-        ends (the first the start's).
+        (q, v) at the end as fresh arrays, the substep h and the velocities per joint at the
+        substep ends, (n, substeps + 1), the first column the start's. A `pending` bias update
+        is made (in place on `bias`) before the first substep.
 
         The model terms M^-1 and h = C v + g are evaluated once per `MODEL_SUBSTEPS` substeps
         (at the start of each such segment, the first at the given state) instead of one ABA
@@ -193,76 +317,36 @@ class StatePredictor:
         (tests/exo_controller/test_prediction.py bounds the difference to the ABA integrator
         it replaced, the arm's own fine-step motion being the reference). Within a segment
         the substep accelerations ``qdd_k = M^-1 tau(t_k) + (-M^-1 h + bias)`` are then known
-        beforehand and the joints decouple, so each joint runs its substeps in plain floats
-        (a 4- to 6-element numpy operation costs more than its arithmetic), the operations
-        in the same order as the vector form ``v += h qdd; v *= visc; v -= clip(v, -dv, dv);
-        q += h v`` and the hard stops.
+        beforehand and the joints decouple; the segment runs compiled (`_segment`: in plain
+        Python the substeps and the bookkeeping around them cost more than a computed-torque
+        law), the operations in the same order as the vector form ``v += h qdd; v *= visc;
+        v -= clip(v, -dv, dv); q += h v`` and the hard stops. The newest start state's model
+        terms are kept: `observe`, when it has to integrate, starts from the state the
+        previous `predict` started from.
         """
         n_steps = max(1, int(math.ceil(horizon / self.step_s - 1e-9)))
         h = horizon / n_steps
-        q_list, v_list = list(q), list(v)
-        trajectory = [[v_i] for v_i in v_list]
-        sent, taus = self._sent, self._tau
+        q_arr, v_arr = np.array(q, dtype=float), np.array(v, dtype=float)
+        if self._terms_key != (q, v):
+            self._terms_key, self._terms = (q, v), self._evaluate(q_arr, v_arr)
+        minv, nle = self._terms
+        trajectory = np.empty((q_arr.shape[0], n_steps + 1))
+        if pending is None:
+            pending = (v_arr, _NO_TRAJECTORY, 0, 0.0, 0.0, 1.0)
+            apply = False
+        else:
+            apply = True
         # torque acting at each substep's middle: the last one sent command_delay_s before it
         t_act = t + 0.5 * h - command_delay_s
-        last = len(sent) - 1
-        i = max(bisect.bisect_right(sent, t_act) - 1, 0)
-        index = []
-        for k in range(n_steps):
-            t_k = t_act + k * h
-            while i < last and sent[i + 1] <= t_k:
-                i += 1
-            index.append(i)
-        friction, lower, upper = self._friction, self._lower, self._upper
-        viscous, coulomb = self._viscous, self._coulomb
         segment = self.MODEL_SUBSTEPS
-        for k0 in range(0, n_steps, segment):
-            steps = index[k0:k0 + segment]
-            minv, free, minv_diag = (self._model_terms(q_list, v_list) if k0 == 0
-                                     else self._evaluate(q_list, v_list))
-            if bias is not None:
-                free = [f + b for f, b in zip(free, bias)]
-            # each command's velocity step h qdd, qdd = M^-1 tau + (-M^-1 h + bias) (M^-1
-            # symmetric), then per substep
-            dv_of = {}
-            for j in steps:
-                if j not in dv_of:
-                    dv_of[j] = [h * (a + f) for a, f in zip(minv.dot(taus[j]).tolist(), free)]
-            # per joint, its substep velocity steps
-            columns = zip(*[dv_of[j] for j in steps])
-            if friction:    # viscous (implicit) and sticking Coulomb friction, as the arm has
-                for i, steps_i in enumerate(columns):
-                    q_i, v_i, lo, hi, d = q_list[i], v_list[i], lower[i], upper[i], minv_diag[i]
-                    append = trajectory[i].append
-                    visc = 1.0 / (1.0 + h * viscous[i] * d)
-                    dv = h * coulomb[i] * d
-                    neg_dv = -dv
-                    for step in steps_i:
-                        v_i = (v_i + step) * visc
-                        if v_i > dv:
-                            v_i = v_i - dv
-                        elif v_i < neg_dv:
-                            v_i = v_i + dv
-                        else:       # sticks (a NaN stays NaN)
-                            v_i = v_i - v_i
-                        q_i = q_i + h * v_i
-                        if q_i < lo:        # the hard stops, as the arm has them
-                            q_i, v_i = lo, (v_i if v_i > 0.0 else 0.0)
-                        elif q_i > hi:
-                            q_i, v_i = hi, (v_i if v_i < 0.0 else 0.0)
-                        append(v_i)
-                    q_list[i], v_list[i] = q_i, v_i
-            else:
-                for i, steps_i in enumerate(columns):
-                    q_i, v_i, lo, hi = q_list[i], v_list[i], lower[i], upper[i]
-                    append = trajectory[i].append
-                    for step in steps_i:
-                        v_i = v_i + step
-                        q_i = q_i + h * v_i
-                        if q_i < lo:
-                            q_i, v_i = lo, (v_i if v_i > 0.0 else 0.0)
-                        elif q_i > hi:
-                            q_i, v_i = hi, (v_i if v_i < 0.0 else 0.0)
-                        append(v_i)
-                    q_list[i], v_list[i] = q_i, v_i
-        return q_list, v_list, h, trajectory
+        i = _segment(q_arr, v_arr, h, min(segment, n_steps), t_act, self._sent_buf,
+                     self._tau_buf, self._count, self._history, -1, minv, nle, bias,
+                     self._limits, self._friction, trajectory, 0, apply, *pending,
+                     self.max_bias_rad_s2)
+        for k0 in range(segment, n_steps, segment):
+            minv, nle = self._evaluate(q_arr, v_arr)
+            i = _segment(q_arr, v_arr, h, min(segment, n_steps - k0), t_act, self._sent_buf,
+                         self._tau_buf, self._count, self._history, i, minv, nle, bias,
+                         self._limits, self._friction, trajectory, k0, False, *pending,
+                         self.max_bias_rad_s2)
+        return q_arr, v_arr, h, trajectory

@@ -206,7 +206,7 @@ def old_rule_observe(p: StatePredictor, q, v, stamp_s, command_delay_s):
     without the bias, b += alpha ((v - v_pred) / dt - b)."""
     v_list = np.asarray(v, dtype=float).tolist()
     last, p._last = p._last, (np.asarray(q, dtype=float).tolist(), v_list, float(stamp_s))
-    if last is None or not p._tau:
+    if last is None or not len(p._tau):
         return
     dt = stamp_s - last[2]
     if not 0.0 < dt <= p.max_horizon_s:
@@ -345,3 +345,46 @@ def test_observe_reuses_the_model_terms_of_the_previous_prediction(monkeypatch):
         p.predict(q, v, stamp, now + 0.005, 0.005)
         p.record(now, rng.uniform(-5.0, 5.0, 4))
     assert len(calls) == 20
+
+
+def test_the_history_keeps_the_last_commands_in_order():
+    """The command buffers compact when full: the kept commands are always the last `history`
+    ones, oldest first; a command sent before the last one starts a new history."""
+    robot = load_robot('rehab4')
+    p = StatePredictor(robot, history=8)
+    sent = []
+    for i in range(37):
+        p.record(0.005 * i, np.full(4, float(i)))
+        sent.append(0.005 * i)
+        assert p._sent.tolist() == sent[-8:]
+        assert p._tau[:, 0].tolist() == [float(round(s / 0.005)) for s in sent[-8:]]
+    p.record(0.01, np.ones(4))
+    assert p._sent.tolist() == [0.01] and p._tau.tolist() == [[1.0] * 4]
+    with pytest.raises(Exception, match='history'):
+        StatePredictor(robot, history=0)
+
+
+def test_the_compiled_kernels_are_their_python_source():
+    """The compiled substeps (with a pending bias update) give the bits of their own source run
+    by the interpreter (numba's py_func), on states that engage the friction and the stops."""
+    from exo_controller import prediction
+    robot = load_robot('rehab4')
+    rng = np.random.default_rng(17)
+    p = StatePredictor(robot, viscous_friction=0.5, coulomb_friction=0.2)
+    for i in range(30):
+        p.record(0.005 * i, rng.uniform(-8.0, 8.0, 4))
+    for _ in range(100):
+        q = robot.lower + (robot.upper - robot.lower) * rng.uniform(-0.03, 1.03, 4)
+        v = rng.uniform(-6.0, 6.0, 4)
+        minv, nle = p._evaluate(q, v)
+        bias = rng.uniform(-2.0, 2.0, 4)
+        previous = rng.uniform(-3.0, 3.0, (4, 5))
+        runs = []
+        for kernel in (prediction._segment, prediction._segment.py_func):
+            qa, va, traj, b = q.copy(), v.copy(), np.zeros((4, 7)), bias.copy()
+            i = kernel(qa, va, 0.0025, 6, 0.05, p._sent_buf, p._tau_buf, p._count, 20, -1,
+                       minv, nle, b, p._limits, True, traj, 0, True, v + 0.1, previous, 2,
+                       0.3, 0.01, 0.005, 3.0)
+            runs.append((i, qa.tobytes(), va.tobytes(), traj.tobytes(), b.tobytes()))
+        assert runs[0] == runs[1]
+        assert runs[0][0] >= p._count - 20
