@@ -121,9 +121,6 @@ def _segment(q, v, h, n_sub, t_act, sent, taus, count, history, i, minv, nle, bi
     return i
 
 
-_NO_TRAJECTORY = np.zeros((1, 2))
-
-
 class StatePredictor:
     """Forward prediction of (q, v) with the commanded torque history (semi-implicit Euler,
     the model terms per `MODEL_SUBSTEPS` substeps).
@@ -162,6 +159,7 @@ class StatePredictor:
         # an update of the bias `observe` leaves to the next prediction (one compiled call):
         # (v measured, the trajectory v_pred is read off, column, fraction, alpha, dt)
         self._pending: Optional[tuple] = None
+        self._no_pending = (np.zeros(robot.nq), np.zeros((1, 2)), 0, 0.0, 0.0, 1.0)
         self.viscous = np.array(np.broadcast_to(np.asarray(viscous_friction, dtype=float),
                                                 (robot.nq,)))
         self.coulomb = np.array(np.broadcast_to(np.asarray(coulomb_friction, dtype=float),
@@ -278,7 +276,9 @@ class StatePredictor:
 
         Without any command recorded, or for a horizon <= 0, the measured state is returned.
         """
-        horizon = min(until_s - stamp_s, self.max_horizon_s)
+        horizon = until_s - stamp_s
+        if horizon > self.max_horizon_s:
+            horizon = self.max_horizon_s
         if horizon <= 0.0 or not self._count:
             return np.array(q, dtype=float), np.array(v, dtype=float), 0.0
         q = list(q) if type(q) is list else np.asarray(q, dtype=float).tolist()
@@ -286,8 +286,7 @@ class StatePredictor:
         q_end, v_end, h, trajectory = self._euler(q, v, stamp_s, horizon, command_delay_s,
                                                   self._bias, self._pending)
         self._pending = None
-        self._prediction = (float(stamp_s), horizon, q, v, h, trajectory,
-                            trajectory.shape[1] - 2)
+        self._prediction = (stamp_s, horizon, q, v, h, trajectory, len(trajectory[0]) - 2)
         return q_end, v_end, horizon
 
     def _evaluate(self, q: np.ndarray, v: np.ndarray) -> tuple:
@@ -330,19 +329,19 @@ class StatePredictor:
         if self._terms_key != (q, v):
             self._terms_key, self._terms = (q, v), self._evaluate(q_arr, v_arr)
         minv, nle = self._terms
-        trajectory = np.empty((q_arr.shape[0], n_steps + 1))
-        if pending is None:
-            pending = (v_arr, _NO_TRAJECTORY, 0, 0.0, 0.0, 1.0)
-            apply = False
-        else:
-            apply = True
+        trajectory = np.empty((len(q), n_steps + 1))
+        apply = pending is not None
+        if not apply:
+            pending = self._no_pending
         # torque acting at each substep's middle: the last one sent command_delay_s before it
         t_act = t + 0.5 * h - command_delay_s
         segment = self.MODEL_SUBSTEPS
-        i = _segment(q_arr, v_arr, h, min(segment, n_steps), t_act, self._sent_buf,
-                     self._tau_buf, self._count, self._history, -1, minv, nle, bias,
-                     self._limits, self._friction, trajectory, 0, apply, *pending,
+        i = _segment(q_arr, v_arr, h, segment if n_steps > segment else n_steps, t_act,
+                     self._sent_buf, self._tau_buf, self._count, self._history, -1, minv, nle,
+                     bias, self._limits, self._friction, trajectory, 0, apply, *pending,
                      self.max_bias_rad_s2)
+        if n_steps <= segment:
+            return q_arr, v_arr, h, trajectory
         for k0 in range(segment, n_steps, segment):
             minv, nle = self._evaluate(q_arr, v_arr)
             i = _segment(q_arr, v_arr, h, min(segment, n_steps - k0), t_act, self._sent_buf,
