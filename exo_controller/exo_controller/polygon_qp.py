@@ -21,13 +21,24 @@ order then picks the vertex; `min_norm_2d_enumerated` (all edge projections and 
 the QP's cross-check. A general QP/LP solver (OSQP, HiGHS) spends more time in its set-up and
 iterations than either, which is why they are written here; it stays the cross-check in the
 tests.
+
+The dual QP's steps and the dual simplex's pivots run compiled (numba: `_dual_steps`,
+`_simplex_steps`), for the allocator's p99 on random states (issue 15: < 100 us over 2000
+random cable4 states; they took 7-13 us per state in plain floats, now 4-5 us with the list
+conversions): one explicit signature each, cache=True, so built or loaded from numba's cache
+at import and never inside a control cycle; nogil, no fastmath, the operations and order of
+the plain-float versions before them, so the same bits (a square root's exponent is passed in
+at run time, so it stays libm's pow as in CPython's float **, which LLVM would fold into sqrt
+when constant). Their Python sources are their references in the tests (py_func). The walks
+they hand over to stay in plain floats.
 """
 from __future__ import annotations
 
 from functools import lru_cache
 from operator import mul
-from typing import Optional, Union
+from typing import Optional, Sequence, Union
 
+import numba
 import numpy as np
 
 __all__ = ['feasible_tol', 'min_norm_2d', 'min_norm_2d_enumerated', 'min_norm_2d_lists',
@@ -39,6 +50,27 @@ _REL_TOL = 1e-10       # bound tolerance relative to max(1 N, |t_max|)
 _TIE_REL = 1e-9        # min_sum: a vertex within this (relative) of the best total ties with it
 _TIE_N = 1e-9          # [N] min_sum: candidates closer than this are the same vertex
 _INF = float('inf')
+_FLOAT64 = np.dtype(np.float64)
+
+
+def _vector(values) -> np.ndarray:
+    """values as a C-contiguous float64 array (itself when it is one)."""
+    if type(values) is np.ndarray and values.dtype == _FLOAT64 and values.flags.c_contiguous:
+        return values
+    return np.ascontiguousarray(values, dtype=np.float64)
+
+
+_IN_MATRIX = numba.types.Array(numba.float64, 2, 'C', readonly=True)   # takes writable ones too
+_IN_VECTOR = numba.types.Array(numba.float64, 1, 'C', readonly=True)
+_JIT = dict(cache=True, nogil=True, error_model='numpy')
+_ROOT = 0.5            # a square root's exponent, a kernel argument: libm's pow, as CPython's **
+# (cable, at its upper bound?) of the kernels' bound codes 2 cable + upper
+_BOUNDS = tuple((code >> 1, bool(code & 1)) for code in range(256))
+
+
+def _bounds(codes: np.ndarray, count: int) -> list:
+    """The (cable, upper?) pairs of codes[:count]."""
+    return [_BOUNDS[c] if c < 256 else (c >> 1, bool(c & 1)) for c in codes[:count].tolist()]
 
 
 def feasible_tol(t_max: np.ndarray) -> float:
@@ -284,8 +316,9 @@ _SIMPLEX_STEPS = 24    # dual simplex pivots before min_sum_2d_simplex hands ove
 _NO_TIE = 10.0         # the optimum's objective rise margin over the tie gap (rounding room)
 
 
-def min_sum_2d_simplex(t_p: list, n0: list, n1: list, t_min: list, t_max: list, tol: float,
-                       start: tuple = (0, 1), certificate: Optional[list] = None) -> tuple:
+def min_sum_2d_simplex(t_p: list, n0: list, n1: list, t_min: Sequence[float],
+                       t_max: Sequence[float], tol: float, start: tuple = (0, 1),
+                       certificate: Optional[list] = None) -> tuple:
     """`min_sum_2d_lists` by a dual simplex over cable pairs, warm-started from the pair
     `start` (the last optimum's): (result as `min_sum_2d_lists`'s, the optimal pair or None).
 
@@ -301,10 +334,40 @@ def min_sum_2d_simplex(t_p: list, n0: list, n1: list, t_min: list, t_max: list, 
     with a third bound close by (short edges), parallel pairs and the
     step limit run `min_sum_2d_lists` itself, so its answer, tie reports included, stands.
     On an empty polygon a list `certificate` receives the proving bounds as
-    `min_norm_2d_dual`'s.
+    `min_norm_2d_dual`'s. t_min and t_max: lists or float64 arrays. The pivots run compiled
+    (`_simplex_steps`).
     """
-    c0, c1 = sum(n0), sum(n1)
-    i, j = start
+    out = np.empty(len(t_p))
+    codes = np.empty(3, dtype=np.int64)
+    lo, hi = _vector(t_min), _vector(t_max)
+    found = _simplex_steps(np.array((t_p, n0, n1)), lo, hi, float(tol), start[0], start[1],
+                           _ROOT, out, codes)
+    if found == 0:
+        i, j = codes[:2].tolist()
+        return out.tolist(), (i, j)
+    if found > 0:
+        if certificate is not None:
+            certificate[:] = _bounds(codes, found)
+        return None, None
+    return min_sum_2d_lists(t_p, n0, n1, lo.tolist(), hi.tolist(), tol), None
+
+
+@numba.njit(numba.int64(_IN_MATRIX, _IN_VECTOR, _IN_VECTOR, numba.float64, numba.int64,
+                        numba.int64, numba.float64, numba.float64[::1], numba.int64[::1]),
+            **_JIT)
+def _simplex_steps(split, t_min, t_max, tol, i, j, root, out, codes):
+    """`min_sum_2d_simplex`'s pivots on split = (t_p, n0, n1) (3, m) from the pair (i, j), in
+    the operations and order of its plain-float version before (the same bits; root: _ROOT):
+    0 with the vertex in out (m,) and its pair in codes[:2]; 3 for an empty polygon, the
+    proving bounds in codes as 2 cable + (1 for the upper bound); -1 for the walk."""
+    m = split.shape[1]
+    t_p, n0, n1 = split[0], split[1], split[2]
+    c0 = 0.0
+    for k in range(m):
+        c0 += n0[k]
+    c1 = 0.0
+    for k in range(m):
+        c1 += n1[k]
     for _ in range(_SIMPLEX_STEPS):
         ai0, ai1, aj0, aj1 = n0[i], n1[i], n0[j], n1[j]
         det = ai0 * aj1 - ai1 * aj0
@@ -319,30 +382,43 @@ def min_sum_2d_simplex(t_p: list, n0: list, n1: list, t_min: list, t_max: list, 
         h_j = (t_min[j] if mu_j > 0.0 else t_max[j]) - t_p[j]
         a0 = (h_i * aj1 - h_j * ai1) * inv
         a1 = (ai0 * h_j - aj0 * h_i) * inv
-        # the bound T violates most by more than tol, on T as it is computed (the list only
-        # when it is the optimum)
-        worst, r = tol, -1
-        for k, (x, y, z, lo, hi) in enumerate(zip(t_p, n0, n1, t_min, t_max)):
-            tk = x + y * a0 + z * a1
-            if tk < lo - worst:
-                worst, r, r_sign = lo - tk, k, -1.0
-            elif tk > hi + worst:
-                worst, r, r_sign = tk - hi, k, 1.0
+        # the bound T violates most by more than tol, on T as it is computed
+        worst, r, r_sign = tol, -1, 0.0
+        for k in range(m):
+            tk = t_p[k] + n0[k] * a0 + n1[k] * a1
+            if tk < t_min[k] - worst:
+                worst, r, r_sign = t_min[k] - tk, k, -1.0
+            elif tk > t_max[k] + worst:
+                worst, r, r_sign = tk - t_max[k], k, 1.0
         if r < 0:
-            t = [x + y * a0 + z * a1 for x, y, z in zip(t_p, n0, n1)]
+            for k in range(m):
+                out[k] = t_p[k] + n0[k] * a0 + n1[k] * a1
             # rise of the total along line i (away from j) per metre of T, times a lower
             # bound on the length of the edge (no other bound within its slack: |n_k| <= 1)
-            slack = min([min(x - lo, hi - x) for k, (x, lo, hi) in
-                         enumerate(zip(t, t_min, t_max)) if k != i and k != j] or [_INF])
-            gap = _NO_TIE * _TIE_REL * max(1.0, abs(sum(t)))
-            rise_i = abs(mu_j * det) * min(slack, t_max[j] - t_min[j])
-            rise_j = abs(mu_i * det) * min(slack, t_max[i] - t_min[i])
-            if not (rise_i > gap * (ai0 * ai0 + ai1 * ai1) ** 0.5
-                    and rise_j > gap * (aj0 * aj0 + aj1 * aj1) ** 0.5):
+            slack = _INF
+            first = True
+            for k in range(m):
+                if k != i and k != j:
+                    below, above = out[k] - t_min[k], t_max[k] - out[k]
+                    near = above if above < below else below
+                    if first or near < slack:
+                        slack = near
+                    first = False
+            total = 0.0
+            for k in range(m):
+                total += out[k]
+            size = abs(total)
+            gap = _NO_TIE * _TIE_REL * (size if size > 1.0 else 1.0)
+            width_j, width_i = t_max[j] - t_min[j], t_max[i] - t_min[i]
+            rise_i = abs(mu_j * det) * (width_j if width_j < slack else slack)
+            rise_j = abs(mu_i * det) * (width_i if width_i < slack else slack)
+            if not (rise_i > gap * (ai0 * ai0 + ai1 * ai1) ** root
+                    and rise_j > gap * (aj0 * aj0 + aj1 * aj1) ** root):
                 break
-            t[i] = t_min[i] if mu_i > 0.0 else t_max[i]
-            t[j] = t_min[j] if mu_j > 0.0 else t_max[j]
-            return t, (i, j)
+            out[i] = t_min[i] if mu_i > 0.0 else t_max[i]
+            out[j] = t_min[j] if mu_j > 0.0 else t_max[j]
+            codes[0], codes[1] = i, j
+            return 0
         # the entering bound's outward normal g_r = r_sign n_r = alpha_i g_i + alpha_j g_j with
         # g_i = -sign(mu_i) n_i; multipliers lambda = |mu| fall as t alpha, the first to 0 leaves
         # g_r parallel to one basis normal (|cross| <= _PARALLEL, as the det test): the other's
@@ -357,21 +433,23 @@ def min_sum_2d_simplex(t_p: list, n0: list, n1: list, t_min: list, t_max: list, 
         ratio_i = abs(mu_i) / alpha_i if alpha_i > 0.0 else _INF
         ratio_j = abs(mu_j) / alpha_j if alpha_j > 0.0 else _INF
         if ratio_i == _INF and ratio_j == _INF:
-            if certificate is not None:
-                certificate[:] = [(i, mu_i < 0.0), (j, mu_j < 0.0), (r, r_sign > 0.0)]
-            return None, None
+            codes[0] = 2 * i + (1 if mu_i < 0.0 else 0)
+            codes[1] = 2 * j + (1 if mu_j < 0.0 else 0)
+            codes[2] = 2 * r + (1 if r_sign > 0.0 else 0)
+            return 3
         if ratio_i <= ratio_j:
             i = r
         else:
             j = r
-    return min_sum_2d_lists(t_p, n0, n1, t_min, t_max, tol), None
+    return -1
 
 
 _DUAL_STEPS = 24       # Goldfarb-Idnani steps before min_norm_2d_dual hands over to the walk
 
 
-def min_norm_2d_dual(t_p: list, n0: list, n1: list, t_min: list, t_max: list,
-                     tol: float, certificate: Optional[list] = None) -> Optional[list]:
+def min_norm_2d_dual(t_p: list, n0: list, n1: list, t_min: Sequence[float],
+                     t_max: Sequence[float], tol: float, certificate: Optional[list] = None,
+                     last: Optional[list] = None) -> Optional[list]:
     """`min_norm_2d_lists` by the dual active-set method of Goldfarb and Idnani (Math. Prog.
     27, 1983) in the plane: from the unconstrained minimum t_u, add the most violated bound,
     step in the primal and the multipliers, drop a bound whose multiplier reaches 0; at most two
@@ -380,76 +458,130 @@ def min_norm_2d_dual(t_p: list, n0: list, n1: list, t_min: list, t_max: list,
     `_nearest_on_violated_lines` tries every violated line first. Degenerate steps past
     _DUAL_STEPS run the walk itself. On an empty polygon a list `certificate` receives the
     bounds that prove it, (cable, upper bound?) pairs: the active ones and the unreachable one.
-    """
-    a0 = -sum(map(mul, n0, t_p))
-    a1 = -sum(map(mul, n1, t_p))
-    t_u = [t + x * a0 + y * a1 for t, x, y in zip(t_p, n0, n1)]
+    t_min and t_max: lists or float64 arrays. The steps run compiled (`_dual_steps`).
+
+    `last`: a one-element list the caller keeps, True when its previous answer was t_u (no
+    bound active): then t_u is tested first in plain floats (the first step's operations),
+    which costs less than the compiled call where it holds, as along a motion; set to
+    whether this answer is t_u. The answer is the same either way."""
+    if last is not None and last[0]:
+        a0 = -sum(map(mul, n0, t_p))
+        a1 = -sum(map(mul, n1, t_p))
+        t_u = [t + x * a0 + y * a1 for t, x, y in zip(t_p, n0, n1)]
+        lo = t_min.tolist() if type(t_min) is np.ndarray else t_min
+        hi = t_max.tolist() if type(t_max) is np.ndarray else t_max
+        for tk, low, high in zip(t_u, lo, hi):
+            if tk < low - tol or tk > high + tol:
+                break
+        else:
+            return t_u
+    out = np.empty(len(t_p))
+    codes = np.empty(3, dtype=np.int64)
+    lo, hi = _vector(t_min), _vector(t_max)
+    found = _dual_steps(np.array((t_p, n0, n1)), lo, hi, float(tol), out, codes)
+    if last is not None:
+        last[0] = found == 0
+    if found == 0 or found == -2:
+        return out.tolist()
+    if found > 0:
+        if certificate is not None:
+            certificate[:] = _bounds(codes, found)
+        return None
+    return _nearest_on_violated_lines(out.tolist(), n0, n1, lo.tolist(), hi.tolist(), tol)
+
+
+@numba.njit(numba.int64(_IN_MATRIX, _IN_VECTOR, _IN_VECTOR, numba.float64, numba.float64[::1],
+                        numba.int64[::1]), **_JIT)
+def _dual_steps(split, t_min, t_max, tol, out, codes):
+    """`min_norm_2d_dual`'s steps on split = (t_p, n0, n1) (3, m), in the operations and order
+    of its plain-float version before (the same bits): the optimum in out (m,) with 0 when it
+    is t_u, -2 when bounds are active; k > 0 for an empty polygon, the proving bounds in
+    codes[:k] as 2 cable + (1 for the upper bound); -1 after _DUAL_STEPS, t_u in out (the
+    walk's start)."""
+    m = split.shape[1]
+    t_p, n0, n1 = split[0], split[1], split[2]
+    a0 = 0.0
+    for k in range(m):
+        a0 += n0[k] * t_p[k]
+    a0 = -a0
+    a1 = 0.0
+    for k in range(m):
+        a1 += n1[k] * t_p[k]
+    a1 = -a1
+    for k in range(m):
+        out[k] = t_p[k] + n0[k] * a0 + n1[k] * a1
     d0 = d1 = 0.0                        # a - a_u
-    active = []                          # [cable, outward normal g0, g1, multiplier, upper?]
+    # the active bounds, at most two: cable, outward normal (g0, g1), multiplier, upper?
+    count = 0
+    cable = np.empty(2, dtype=np.int64)
+    normal0 = np.empty(2)
+    normal1 = np.empty(2)
+    multiplier = np.empty(2)
+    upper = np.empty(2, dtype=np.int64)
     for iteration in range(_DUAL_STEPS):
         # the bound T = t_u + N (a - a_u) violates most by more than tol, on T as it is
         # computed (the list only when it is the answer)
-        worst, r = tol, -1
-        if iteration:
-            for k, (x, y, w, lo, hi) in enumerate(zip(t_u, n0, n1, t_min, t_max)):
-                tk = x + y * d0 + w * d1
-                if tk < lo - worst:
-                    worst, r, sign = lo - tk, k, -1.0
-                elif tk > hi + worst:
-                    worst, r, sign = tk - hi, k, 1.0
-            if r < 0:
-                return [x + y * d0 + w * d1 for x, y, w in zip(t_u, n0, n1)]
-        else:
-            for k, (tk, lo, hi) in enumerate(zip(t_u, t_min, t_max)):
-                if tk < lo - worst:
-                    worst, r, sign = lo - tk, k, -1.0
-                elif tk > hi + worst:
-                    worst, r, sign = tk - hi, k, 1.0
-            if r < 0:
-                return t_u
+        worst, r, sign = tol, -1, 0.0
+        for k in range(m):
+            tk = out[k] + n0[k] * d0 + n1[k] * d1 if iteration else out[k]
+            if tk < t_min[k] - worst:
+                worst, r, sign = t_min[k] - tk, k, -1.0
+            elif tk > t_max[k] + worst:
+                worst, r, sign = tk - t_max[k], k, 1.0
+        if r < 0:
+            if not iteration:
+                return 0
+            for k in range(m):
+                out[k] = out[k] + n0[k] * d0 + n1[k] * d1
+            return -2
         g0, g1 = sign * n0[r], sign * n1[r]
         violation, added = worst, 0.0
         while True:
             # the step direction z in a and the active multipliers' rates rho, by the number
             # of active bounds; the first multiplier to reach 0 blocks a partial step
             partial, block = _INF, -1
-            if not active:
+            rho0 = rho1 = 0.0
+            if count == 0:
                 z0, z1 = g0, g1
                 zz = z0 * z0 + z1 * z1
-            elif len(active) == 1:
-                e0 = active[0]
-                p0, p1 = e0[1], e0[2]
+            elif count == 1:
+                p0, p1 = normal0[0], normal1[0]
                 rho0 = (g0 * p0 + g1 * p1) / (p0 * p0 + p1 * p1)
                 z0, z1 = g0 - rho0 * p0, g1 - rho0 * p1
                 zz = z0 * z0 + z1 * z1
-                if rho0 > 0.0 and e0[3] / rho0 < partial:
-                    partial, block = e0[3] / rho0, 0
+                if rho0 > 0.0 and multiplier[0] / rho0 < partial:
+                    partial, block = multiplier[0] / rho0, 0
             else:
-                e0, e1 = active
-                p0, p1, q0, q1 = e0[1], e0[2], e1[1], e1[2]
+                p0, p1, q0, q1 = normal0[0], normal1[0], normal0[1], normal1[1]
                 det = p0 * q1 - p1 * q0
                 rho0, rho1 = (g0 * q1 - g1 * q0) / det, (p0 * g1 - p1 * g0) / det
                 z0 = z1 = zz = 0.0
-                if rho0 > 0.0 and e0[3] / rho0 < partial:
-                    partial, block = e0[3] / rho0, 0
-                if rho1 > 0.0 and e1[3] / rho1 < partial:
-                    partial, block = e1[3] / rho1, 1
+                if rho0 > 0.0 and multiplier[0] / rho0 < partial:
+                    partial, block = multiplier[0] / rho0, 0
+                if rho1 > 0.0 and multiplier[1] / rho1 < partial:
+                    partial, block = multiplier[1] / rho1, 1
             full = violation / zz if zz > _PARALLEL else _INF
             if full == _INF and partial == _INF:
-                if certificate is not None:
-                    certificate[:] = [(e[0], e[4]) for e in active] + [(r, sign > 0.0)]
-                return None
+                for e in range(count):
+                    codes[e] = 2 * cable[e] + upper[e]
+                codes[count] = 2 * r + (1 if sign > 0.0 else 0)
+                return count + 1
             step = full if full <= partial else partial
             d0 -= step * z0
             d1 -= step * z1
             violation -= step * zz
             added += step
-            if active:
-                e0[3] -= step * rho0
-                if len(active) == 2:
-                    e1[3] -= step * rho1
+            if count:
+                multiplier[0] -= step * rho0
+                if count == 2:
+                    multiplier[1] -= step * rho1
             if full <= partial:
-                active.append([r, g0, g1, added, sign > 0.0])
+                cable[count], normal0[count], normal1[count] = r, g0, g1
+                multiplier[count], upper[count] = added, 1 if sign > 0.0 else 0
+                count += 1
                 break
-            del active[block]
-    return _nearest_on_violated_lines(t_u, n0, n1, t_min, t_max, tol)
+            if block == 0 and count == 2:
+                cable[0], normal0[0], normal1[0] = cable[1], normal0[1], normal1[1]
+                multiplier[0], upper[0] = multiplier[1], upper[1]
+            count -= 1
+    return -1

@@ -62,7 +62,7 @@ from scipy.optimize import linprog
 from .errors import ControllerInputError
 from .feasibility import Svd2D, check_bounds, nullspace_split, nullspace_split_2d, svd_2d
 from .minimax_2d import min_max_norm_2d
-from .nearest_active_set import _chol_loops, _chol_solve, nearest_active_set
+from .nearest_active_set import _chol_loops, _chol_solve, nearest_active_set, nearest_with_fit
 from .polygon_qp import (feasible_tol, min_norm_2d, min_norm_2d_dual, min_sum_2d,
                          min_sum_2d_simplex)
 from .safety import check_vector
@@ -144,6 +144,7 @@ class TensionSolver:
         self._bound_tol = feasible_tol(self.t_max)
         self._sum_pair = (0, 1)           # min_sum's last optimal cable pair, the next start
         self._certificate = []            # the bounds that proved the last polygon empty
+        self._dual_last = [False]         # min_norm's last polygon optimum was T_u (a hint)
         self._lo, self._hi = self.t_min.tolist(), self.t_max.tolist()
         self._polygon = self.exact_2d and n_cables == n_joints + 2 and self.method in (
             AllocationMethod.MIN_NORM, AllocationMethod.MIN_SUM)
@@ -243,10 +244,10 @@ class TensionSolver:
         certificate = self._certificate
         certificate.clear()
         if self.method is AllocationMethod.MIN_NORM:
-            t = min_norm_2d_dual(t_bar, n0, n1, self._lo, self._hi, self._bound_tol,
-                                 certificate)
+            t = min_norm_2d_dual(t_bar, n0, n1, self.t_min, self.t_max, self._bound_tol,
+                                 certificate, self._dual_last)
             return (None, None) if t is None else (t, 'polygon min_norm')
-        t, pair = min_sum_2d_simplex(t_bar, n0, n1, self._lo, self._hi, self._bound_tol,
+        t, pair = min_sum_2d_simplex(t_bar, n0, n1, self.t_min, self.t_max, self._bound_tol,
                                      self._sum_pair, certificate)
         if pair is not None:
             self._sum_pair = pair
@@ -262,10 +263,11 @@ class TensionSolver:
             return None
         lo, hi, certificate = self._lo, self._hi, self._certificate
         if not certificate:            # e.g. min_sum's walk decided: the dual QP proves it too
-            min_norm_2d_dual(*split, lo, hi, self._bound_tol, certificate)
-        t = nearest_active_set(jac, tau, lo, hi, certificate) if certificate else None
-        if t is not None:              # within the bounds already: no clipping
-            residual, margin = self._residual_margin(rows, tau_list, t)
+            min_norm_2d_dual(*split, self.t_min, self.t_max, self._bound_tol, certificate)
+        found = (nearest_with_fit(jac, tau, self.t_min, self.t_max, certificate)
+                 if certificate else None)
+        if found is not None:          # within the bounds already: no clipping
+            t, residual, margin = found
         else:
             t_bar = split[0]
             x = None
@@ -278,7 +280,7 @@ class TensionSolver:
             tensions, feasible, status = self._nearest(jac, tau)
             return self._result(jac, tau, tensions, feasible, status, start)
         feasible = residual <= self.residual_tol_nm
-        arr = np.array(t)
+        arr = t if found is not None else np.array(t)
         arr.setflags(write=False)
         return AllocationResult(tensions_n=arr, feasible=feasible, residual_nm=residual,
                                 margin_n=margin, method=self._method_name,
@@ -297,7 +299,7 @@ class TensionSolver:
             split = nullspace_split_2d(
                 jac, tau, kept if kept is not None and kept.jacobian is jac else None)
             certificate = []
-            if (split is not None and min_norm_2d_dual(*split, self._lo, self._hi,
+            if (split is not None and min_norm_2d_dual(*split, self.t_min, self.t_max,
                                                        self._bound_tol, certificate) is None
                     and certificate):
                 x = _bvls(jac, tau, self._lo, self._hi, x0=split[0], bounded=certificate)
@@ -823,8 +825,9 @@ def _bvls(jacobian: np.ndarray, tau: np.ndarray, lo: list, hi: list,
 
     `bounded`, a list of (cable, at its upper bound?): start from that active set instead of
     x0's clipping (a guess, e.g. the bounds that prove the polygon empty), first by the
-    primal active-set method `nearest_active_set.nearest_active_set` (KKT-certified; 0.7 of
-    these steps' time per state, half of it in their slow tail), then by these BVLS steps.
+    primal active-set method `nearest_active_set.nearest_active_set` (KKT-certified,
+    compiled; it answers all but about 0.5 % of cable4's certificates), then by these BVLS
+    steps.
     Either end point is returned only when it is optimal (the optimality measure below tol,
     where scipy's own loop may also stop on a stalled cost): a minimiser, scipy's T up to
     rounding wherever the minimiser is unique (a strictly convex residual: always

@@ -1,16 +1,21 @@
 """nearest_active_set (warm-started primal active set, KKT-certified) against scipy's BVLS,
-Clarabel's QP and the BVLS port it stands in front of, on cable4 and degenerate problems."""
+Clarabel's QP and the BVLS port it stands in front of, on cable4 and degenerate problems; its
+compiled kernel against the same source run by the interpreter."""
 from __future__ import annotations
 
+import types
+
 import clarabel
+import numba
 import numpy as np
 import pytest
 import scipy.sparse as sp
 from scipy.optimize import lsq_linear
 
 from exo_controller.feasibility import nullspace_split_2d
-from exo_controller.nearest_active_set import (_chol4_last_dependent, _chol_skipping,
-                                               nearest_active_set)
+from exo_controller.nearest_active_set import (_ROOT, _active_set, _chol4_last_dependent,
+                                               _chol_skipping, _kernel_inputs,
+                                               nearest_active_set, nearest_with_fit)
 from exo_controller.polygon_qp import feasible_tol, min_norm_2d_dual, min_sum_2d_simplex
 from exo_controller.tension import _bvls
 
@@ -213,6 +218,22 @@ def test_tiny_and_huge_jacobians_never_give_nan(scale):
                              and np.all(np.asarray(x) <= hi))
 
 
+def _skipping(gram, rhs):
+    """_chol_skipping in the form (z, null) or None."""
+    k = len(rhs)
+    z, null, low, kept = np.empty(4), np.empty((2, 4)), np.empty((4, 4)), np.empty(4, np.int64)
+    count = _chol_skipping(np.array(gram), np.array(rhs), k, _ROOT, low, kept, z, null)
+    return None if count == 0 else (z[:k].tolist(), null[:count, :k].tolist())
+
+
+def _last_dependent(gram, rhs):
+    """_chol4_last_dependent in the form (z, null) or None."""
+    z, null = np.empty(4), np.empty((2, 4))
+    if not _chol4_last_dependent(np.array(gram), np.array(rhs), _ROOT, z, null):
+        return None
+    return z.tolist(), null[:1].tolist()
+
+
 def test_singular_gram_solutions_are_lstsq_minimum_norm():
     """_chol_skipping and its unrolled k = 4 form on singular Gram matrices (one or two
     dependent columns): the minimum-norm solution numpy's lstsq gives, and a nullspace basis
@@ -230,16 +251,100 @@ def test_singular_gram_solutions_are_lstsq_minimum_norm():
         b = rng.normal(size=4)
         gram, rhs = (a.T @ a).tolist(), (a.T @ b).tolist()
         ref = np.linalg.lstsq(a, b, rcond=None)[0]
-        for fn in (_chol_skipping, _chol4_last_dependent):
-            if fn is _chol4_last_dependent and k != 4:
+        for fn in (_skipping, _last_dependent):
+            if fn is _last_dependent and k != 4:
                 continue
             found = fn(gram, rhs)
             if found is None:
-                assert fn is _chol4_last_dependent
+                assert fn is _last_dependent
                 continue
-            unrolled += fn is _chol4_last_dependent
+            unrolled += fn is _last_dependent
             z, null = found
             np.testing.assert_allclose(z, ref, rtol=0.0, atol=1e-7 * (1.0 + np.abs(ref).max()))
             for v in null:
                 assert np.linalg.norm(a @ np.array(v)) <= 1e-9 * np.linalg.norm(v)
     assert unrolled >= 40
+
+
+def interpreted(dispatcher):
+    """The Python source of a numba kernel run by the interpreter: its py_func and those of
+    the compiled functions it calls, with globals naming one another's py_func."""
+    namespace = dict(dispatcher.py_func.__globals__)
+    for name, value in list(namespace.items()):
+        if isinstance(value, numba.core.dispatcher.Dispatcher):
+            f = value.py_func
+            namespace[name] = types.FunctionType(f.__code__, namespace, f.__name__,
+                                                 f.__defaults__, f.__closure__)
+    return namespace[dispatcher.py_func.__name__]
+
+
+def test_the_kernel_is_compiled_once_at_import_for_one_signature(robot):
+    """One signature, compiled (or loaded from the cache) at import: calls with list and
+    read-only bounds add none (a call inside a control cycle never compiles)."""
+    lo, hi = robot.tension_min, robot.tension_max
+    assert not lo.flags.writeable
+    assert len(_active_set.signatures) == 1
+    for jac, tau, certificate, _ in cable4_cases(robot, 60, 43, 'min_norm')[:5]:
+        a = nearest_active_set(jac, tau, lo, hi, certificate)
+        b = nearest_active_set(jac, tau, lo.tolist(), hi.tolist(), certificate)
+        assert a == b
+    assert len(_active_set.signatures) == 1
+
+
+def test_compiled_kernel_gives_the_bits_of_its_python_source(robot):
+    """The compiled kernel against its own source interpreted (numpy float64 scalars, libm's
+    pow for the square roots as CPython's float **): the same bits and the same None, on
+    cable4's empty polygons (both certificates), degenerate Jacobians from random starts,
+    every cable on a bound at the start (no sub-problem), singular sub-problems (repeated and
+    zero columns, A = 0) and more than four free cables (None)."""
+    reference = interpreted(_active_set)
+    cases = [(jac, tau, robot.tension_min, robot.tension_max, certificate)
+             for method, seed in (('min_norm', 44), ('min_sum', 45))
+             for jac, tau, certificate, _ in cable4_cases(robot, 300, seed, method)]
+    rng = np.random.default_rng(46)
+    for n in (1, 2, 4):
+        for kind in ('plain', 'zeros', 'repeated', 'rank', 'zero_column'):
+            for trial in range(30):
+                jac, tau, lo, hi = random_problem(rng, n, kind)
+                m = n + 2
+                cables = rng.choice(m, size=trial % (m + 1), replace=False).tolist()
+                start = [(int(j), bool(rng.random() < 0.5)) for j in cables]
+                cases.append((jac, tau, lo, hi, start + start[:1]))
+    jac, tau, lo, hi = random_problem(rng, 4, 'plain')
+    cases.append((jac, tau, lo, hi, [(j, j % 2 == 0) for j in range(6)]))   # all on bounds
+    cases.append((jac, tau, lo, hi, []))                                     # 6 free: None
+    cases.append((np.zeros((4, 6)), np.ones(4), lo, hi, [(0, False)]))       # singular
+    answered = declined = 0
+    for jac, tau, lo, hi, start in cases:
+        inputs = _kernel_inputs(jac, tau, lo, hi, start, 1e-10)
+        outputs = []
+        for kernel in (_active_set, reference):
+            x, fit = np.empty(jac.shape[1]), np.empty(2)
+            with np.errstate(all='ignore'):
+                ok = kernel(*inputs, x, fit)
+            outputs.append((ok, x.tolist(), fit.tolist()) if ok else ok)
+        assert outputs[0] == outputs[1]
+        answered += outputs[0] is not False
+        declined += outputs[0] is False
+    assert answered >= 400 and declined >= 20
+    jac, tau, lo, hi, _ = cases[-2]
+    assert not _active_set(*_kernel_inputs(jac, tau, lo, hi, [], 1e-10), np.empty(6),
+                           np.empty(2))
+
+
+def test_the_fit_is_the_allocators_plain_float_residual_and_margin(robot):
+    """nearest_with_fit's residual and margin: the bits of the allocator's plain-float
+    _residual_margin on the same tensions."""
+    from exo_controller.tension import TensionSolver
+    solver = TensionSolver(4, 6, robot.tension_min, robot.tension_max)
+    checked = 0
+    for jac, tau, certificate, _ in cable4_cases(robot, 400, 47, 'min_norm'):
+        found = nearest_with_fit(jac, tau, solver.t_min, solver.t_max, certificate)
+        if found is None:
+            continue
+        t, residual, margin = found
+        assert t.tolist() == nearest_active_set(jac, tau, solver._lo, solver._hi, certificate)
+        assert (residual, margin) == solver._residual_margin(jac.tolist(), tau.tolist(),
+                                                             t.tolist())
+        checked += 1
+    assert checked >= 50

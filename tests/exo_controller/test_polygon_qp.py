@@ -1,4 +1,5 @@
-"""The 2-D nullspace solver (polygon_qp) against OSQP and HiGHS on cable4 states."""
+"""The 2-D nullspace solver (polygon_qp) against OSQP and HiGHS on cable4 states; its
+compiled kernels against the same source run by the interpreter."""
 from __future__ import annotations
 
 import clarabel
@@ -8,9 +9,11 @@ import pytest
 import scipy.sparse as sp
 from scipy.optimize import linprog
 
-from exo_controller.feasibility import nullspace_split
-from exo_controller.polygon_qp import feasible_tol, min_norm_2d, min_sum_2d, vertices_2d
+from exo_controller.feasibility import nullspace_split, nullspace_split_2d
+from exo_controller.polygon_qp import (_ROOT, _dual_steps, _simplex_steps, feasible_tol,
+                                       min_norm_2d, min_norm_2d_dual, min_sum_2d, vertices_2d)
 from exo_controller.tension import TensionSolver
+from test_nearest_active_set import interpreted
 
 T_TOL = 1e-6      # [N] agreement with the reference optimum
 
@@ -160,3 +163,76 @@ def test_other_nullspace_dimensions_fall_back_to_the_general_solvers():
     jac4 = np.vstack([jac, jac[0] + jac[1]])
     res = singular.solve(jac4, jac4 @ rng.uniform(5.0, 200.0, size=6))
     assert res.feasible and res.status == 'highs optimal'
+
+
+def kernel_cases(robot, states):
+    """(split (3, m), t_min, t_max, tol) of the cable4 states, of the same split with the
+    bounds of a thin box (many pivots), and of planes with parallel and zero rows of N."""
+    lo, hi = robot.tension_min, robot.tension_max
+    tol = feasible_tol(hi)
+    cases = []
+    for jac, tau in states[:600]:
+        split = np.array(nullspace_split_2d(jac, tau))
+        cases.append((split, lo, hi, tol))
+        middle = 0.5 * (lo + hi)
+        cases.append((split, middle - 2.0, middle + 2.0, tol))
+    rng = np.random.default_rng(16)
+    for _ in range(200):
+        split = rng.normal(size=(3, 6))
+        split[0] *= 40.0
+        split[1:, 4] = split[1:, 5]                    # parallel rows
+        if rng.random() < 0.3:
+            split[1:, 2] = 0.0                         # a cable the plane does not move
+        cases.append((split, lo, hi, tol))
+    return cases
+
+
+def test_compiled_dual_and_simplex_give_the_bits_of_their_python_source(robot, states):
+    """_dual_steps and _simplex_steps (from every start pair) against their own source
+    interpreted (numpy float64 scalars, libm's pow as CPython's float **): the same status,
+    the same optimum and certificate bits; every outcome occurs (solved, at t_u or with bounds
+    active, empty polygon, the simplex's hand-over to the walk; the dual's step limit is not
+    reached on these)."""
+    dual, simplex = interpreted(_dual_steps), interpreted(_simplex_steps)
+    seen = set()
+    for split, lo, hi, tol in kernel_cases(robot, states):
+        outputs = []
+        for kernel in (_dual_steps, dual):
+            out, codes = np.zeros(6), np.zeros(3, dtype=np.int64)
+            with np.errstate(all='ignore'):
+                outputs.append((kernel(split, lo, hi, tol, out, codes), out.tolist(),
+                                codes.tolist()))
+        assert outputs[0] == outputs[1]
+        seen.add(('dual', outputs[0][0]))
+        for start in ((0, 1), (2, 5), (4, 5)):
+            outputs = []
+            for kernel in (_simplex_steps, simplex):
+                out, codes = np.zeros(6), np.zeros(3, dtype=np.int64)
+                with np.errstate(all='ignore'):
+                    outputs.append((kernel(split, lo, hi, tol, *start, _ROOT, out, codes),
+                                    out.tolist(), codes.tolist()))
+            assert outputs[0] == outputs[1]
+            seen.add(('simplex', int(np.sign(outputs[0][0]))))
+    assert seen >= {('dual', 0), ('dual', -2), ('dual', 2), ('dual', 3), ('simplex', -1),
+                    ('simplex', 0), ('simplex', 1)}, seen
+
+
+def test_the_dual_gives_the_same_answer_with_and_without_the_last_hint(robot, states):
+    """min_norm_2d_dual's `last` hint (t_u tested first in plain floats) changes no bit of
+    the answer or the certificate, whichever way it points, and tells whether it was t_u."""
+    lo, hi = robot.tension_min, robot.tension_max
+    tol = feasible_tol(hi)
+    inside = 0
+    for jac, tau in states[:800]:
+        split = nullspace_split_2d(jac, tau)
+        answers = []
+        for last in (None, [False], [True]):
+            certificate = []
+            answers.append((min_norm_2d_dual(*split, lo, hi, tol, certificate, last),
+                            certificate))
+            if last is not None:
+                answers[-1] += (last[0],)
+        assert answers[0] == answers[1][:2] == answers[2][:2]
+        assert answers[1][2] == answers[2][2]
+        inside += answers[1][2]
+    assert 50 <= inside <= 700
