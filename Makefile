@@ -23,6 +23,8 @@ $(STAMP): $(SETUP_FILES)
 	@$(PY) -m pip install --quiet -r requirements.txt
 	@echo "== installing the five packages (editable)"
 	@$(PY) -m pip install --quiet --no-deps --no-build-isolation $(foreach p,$(PACKAGES),-e ./$(p))
+	@echo "== compiling the numba kernels into their cache (about 20 s the first time)"
+	@$(PY) -c 'import exo_controller'
 	@touch $(STAMP)
 	@echo "== $(VENV) ready"
 

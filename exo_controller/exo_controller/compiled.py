@@ -11,17 +11,31 @@ from __future__ import annotations
 from typing import Callable
 
 import numba
+import numpy as np
 
-__all__ = ['njit']
+__all__ = ['njit', 'f8_array']
+
+_FLOAT64 = np.dtype(np.float64)
 
 
-def njit(signature) -> Callable:
-    """numba.njit(signature, cache=True, nogil=True), without the cache where none is
-    writable. Floating point stays IEEE (no fastmath), so a kernel gives the bits of its
-    Python source (`kernel.py_func`) for the same operations in the same order."""
+def njit(signature=None, **options) -> Callable:
+    """numba.njit(signature, cache=True, nogil=True, **options), without the cache where none
+    is writable. Floating point stays IEEE (no fastmath), so a kernel gives the bits of its
+    Python source (`kernel.py_func`) for the same operations in the same order. Without a
+    signature the function compiles with the first kernel that calls it."""
+    args = () if signature is None else (signature,)
+
     def decorate(function: Callable) -> Callable:
         try:
-            return numba.njit(signature, cache=True, nogil=True)(function)
+            return numba.njit(*args, cache=True, nogil=True, **options)(function)
         except RuntimeError:        # numba: "cannot cache function ...: no locator available"
-            return numba.njit(signature, nogil=True)(function)
+            return numba.njit(*args, nogil=True, **options)(function)
     return decorate
+
+
+def f8_array(values) -> np.ndarray:
+    """values (a vector or matrix) as a C-contiguous float64 array, the form the kernels'
+    signatures take (itself when it is one already)."""
+    if type(values) is np.ndarray and values.dtype == _FLOAT64 and values.flags.c_contiguous:
+        return values
+    return np.ascontiguousarray(values, dtype=np.float64)

@@ -41,6 +41,8 @@ from typing import Optional, Sequence
 import numba
 import numpy as np
 
+from .compiled import f8_array, njit
+
 __all__ = ['nearest_active_set', 'nearest_with_fit']
 
 _GRAM_RTOL = 1e-6     # Cholesky pivot / diagonal below this: singular or ill conditioned
@@ -48,7 +50,7 @@ _STEPS = 16           # bounds released before giving up
 _ROOT = 0.5           # the exponent of a square root, an argument of the kernel (see above)
 _FLOAT64 = np.dtype(np.float64)
 
-_JIT = dict(cache=True, nogil=True, error_model='numpy')
+_JIT = dict(error_model='numpy')
 
 
 def nearest_active_set(jacobian: np.ndarray, tau: np.ndarray, lo: Sequence[float],
@@ -89,18 +91,11 @@ def _kernel_inputs(jacobian: np.ndarray, tau: np.ndarray, lo, hi, bounded: list,
     if gram.dtype != _FLOAT64 or atb.dtype != _FLOAT64:
         gram, atb = gram.astype(np.float64), atb.astype(np.float64)
     start = np.array([2 * j + 1 if upper else 2 * j for j, upper in bounded], dtype=np.int64)
-    return (gram, atb, _vector(lo), _vector(hi), start, float(tol), _ROOT,
-            _vector(jacobian), _vector(tau))
+    return (gram, atb, f8_array(lo), f8_array(hi), start, float(tol), _ROOT,
+            f8_array(jacobian), f8_array(tau))
 
 
-def _vector(values) -> np.ndarray:
-    """values (a vector or matrix) as a C-contiguous float64 array (itself when it is one)."""
-    if type(values) is np.ndarray and values.dtype == _FLOAT64 and values.flags.c_contiguous:
-        return values
-    return np.ascontiguousarray(values, dtype=np.float64)
-
-
-@numba.njit(**_JIT)
+@njit(**_JIT)
 def _fit(jacobian, tau, lo, hi, x, fit):
     """fit = (max_i |A_i . x - tau_i|, min_j min(x_j - lo_j, hi_j - x_j)), each dot product
     summed in order from 0.0 and the extremes taken first-wins, as Python's sum, max and min
@@ -127,7 +122,7 @@ def _fit(jacobian, tau, lo, hi, x, fit):
     fit[1] = above if above < below else below
 
 
-@numba.njit(**_JIT)
+@njit(**_JIT)
 def _row_dot(gram, j, x):
     """G[j] . x, summed in order from 0.0 (as Python's sum)."""
     s = 0.0
@@ -136,7 +131,7 @@ def _row_dot(gram, j, x):
     return s
 
 
-@numba.njit(**_JIT)
+@njit(**_JIT)
 def _sub_solve(gram, rest, x, free, k, lo, hi, root, sub, rhs, low, kept, z, null):
     """The free cables' T minimising ||A T - tau|| with the others fixed, G_FF T_F = rest_F,
     into z[:k]: 1 when the plain Cholesky solved it; 2 for the minimum-norm solution of a
@@ -198,7 +193,7 @@ def _sub_solve(gram, rest, x, free, k, lo, hi, root, sub, rhs, low, kept, z, nul
     return 2
 
 
-@numba.njit(**_JIT)
+@njit(**_JIT)
 def _cholesky(g, r, k, root, low, z):
     """z[:k] with g[:k, :k] z = r[:k] (symmetric positive definite; only the lower triangle
     is read) by Cholesky, factor in low: `_chol_loops`' operations in its order; False when a
@@ -227,7 +222,7 @@ def _cholesky(g, r, k, root, low, z):
     return True
 
 
-@numba.njit(**_JIT)
+@njit(**_JIT)
 def _chol_skipping(g, r, k, root, low, kept, z, null):
     """z[:k] for g z = r with a singular Gram matrix g = A_F^T A_F (k x k): the minimum-norm
     solution (lstsq's), and in null[:count] a basis of the nullspace of A_F (one vector per
@@ -309,7 +304,7 @@ def _chol_skipping(g, r, k, root, low, kept, z, null):
     return 2
 
 
-@numba.njit(**_JIT)
+@njit(**_JIT)
 def _is_kept(kept, n, d):
     """Whether column d is among kept[:n]."""
     for p in range(n):
@@ -318,7 +313,7 @@ def _is_kept(kept, n, d):
     return False
 
 
-@numba.njit(**_JIT)
+@njit(**_JIT)
 def _factor_solve(low, n, rhs, y):
     """y[:n] with L L^T y = rhs[:n], L lower triangular in low[:n, :n]."""
     for i in range(n):
@@ -333,7 +328,7 @@ def _factor_solve(low, n, rhs, y):
         y[i] = s / low[i, i]
 
 
-@numba.njit(**_JIT)
+@njit(**_JIT)
 def _chol4_last_dependent(g, r, root, z, null):
     """`_chol_skipping` unrolled for k = 4 with only the last column dependent (on cable4:
     the four shoulder cables, which do not move the elbow): 1 with z and null[0], else 0."""
@@ -380,7 +375,7 @@ _IN_VECTOR = numba.types.Array(numba.float64, 1, 'C', readonly=True)
 _IN_CODES = numba.types.Array(numba.int64, 1, 'C', readonly=True)
 
 
-@numba.njit(numba.boolean(_IN_MATRIX, _IN_VECTOR, _IN_VECTOR, _IN_VECTOR, _IN_CODES,
+@njit(numba.boolean(_IN_MATRIX, _IN_VECTOR, _IN_VECTOR, _IN_VECTOR, _IN_CODES,
                           numba.float64, numba.float64, _IN_MATRIX, _IN_VECTOR,
                           numba.float64[::1], numba.float64[::1]), **_JIT)
 def _active_set(gram, atb, lo, hi, start, tol, root, jacobian, tau, x, fit):

@@ -41,6 +41,8 @@ from typing import Optional, Sequence, Union
 import numba
 import numpy as np
 
+from .compiled import f8_array, njit
+
 __all__ = ['feasible_tol', 'min_norm_2d', 'min_norm_2d_enumerated', 'min_norm_2d_lists',
            'min_norm_2d_dual', 'min_sum_2d', 'min_sum_2d_lists', 'min_sum_2d_simplex',
            'vertices_2d']
@@ -50,19 +52,11 @@ _REL_TOL = 1e-10       # bound tolerance relative to max(1 N, |t_max|)
 _TIE_REL = 1e-9        # min_sum: a vertex within this (relative) of the best total ties with it
 _TIE_N = 1e-9          # [N] min_sum: candidates closer than this are the same vertex
 _INF = float('inf')
-_FLOAT64 = np.dtype(np.float64)
-
-
-def _vector(values) -> np.ndarray:
-    """values as a C-contiguous float64 array (itself when it is one)."""
-    if type(values) is np.ndarray and values.dtype == _FLOAT64 and values.flags.c_contiguous:
-        return values
-    return np.ascontiguousarray(values, dtype=np.float64)
 
 
 _IN_MATRIX = numba.types.Array(numba.float64, 2, 'C', readonly=True)   # takes writable ones too
 _IN_VECTOR = numba.types.Array(numba.float64, 1, 'C', readonly=True)
-_JIT = dict(cache=True, nogil=True, error_model='numpy')
+_JIT = dict(error_model='numpy')
 _ROOT = 0.5            # a square root's exponent, a kernel argument: libm's pow, as CPython's **
 # (cable, at its upper bound?) of the kernels' bound codes 2 cable + upper
 _BOUNDS = tuple((code >> 1, bool(code & 1)) for code in range(256))
@@ -339,7 +333,7 @@ def min_sum_2d_simplex(t_p: list, n0: list, n1: list, t_min: Sequence[float],
     """
     out = np.empty(len(t_p))
     codes = np.empty(3, dtype=np.int64)
-    lo, hi = _vector(t_min), _vector(t_max)
+    lo, hi = f8_array(t_min), f8_array(t_max)
     found = _simplex_steps(np.array((t_p, n0, n1)), lo, hi, float(tol), start[0], start[1],
                            _ROOT, out, codes)
     if found == 0:
@@ -352,7 +346,7 @@ def min_sum_2d_simplex(t_p: list, n0: list, n1: list, t_min: Sequence[float],
     return min_sum_2d_lists(t_p, n0, n1, lo.tolist(), hi.tolist(), tol), None
 
 
-@numba.njit(numba.int64(_IN_MATRIX, _IN_VECTOR, _IN_VECTOR, numba.float64, numba.int64,
+@njit(numba.int64(_IN_MATRIX, _IN_VECTOR, _IN_VECTOR, numba.float64, numba.int64,
                         numba.int64, numba.float64, numba.float64[::1], numba.int64[::1]),
             **_JIT)
 def _simplex_steps(split, t_min, t_max, tol, i, j, root, out, codes):
@@ -477,7 +471,7 @@ def min_norm_2d_dual(t_p: list, n0: list, n1: list, t_min: Sequence[float],
             return t_u
     out = np.empty(len(t_p))
     codes = np.empty(3, dtype=np.int64)
-    lo, hi = _vector(t_min), _vector(t_max)
+    lo, hi = f8_array(t_min), f8_array(t_max)
     found = _dual_steps(np.array((t_p, n0, n1)), lo, hi, float(tol), out, codes)
     if last is not None:
         last[0] = found == 0
@@ -490,7 +484,7 @@ def min_norm_2d_dual(t_p: list, n0: list, n1: list, t_min: Sequence[float],
     return _nearest_on_violated_lines(out.tolist(), n0, n1, lo.tolist(), hi.tolist(), tol)
 
 
-@numba.njit(numba.int64(_IN_MATRIX, _IN_VECTOR, _IN_VECTOR, numba.float64, numba.float64[::1],
+@njit(numba.int64(_IN_MATRIX, _IN_VECTOR, _IN_VECTOR, numba.float64, numba.float64[::1],
                         numba.int64[::1]), **_JIT)
 def _dual_steps(split, t_min, t_max, tol, out, codes):
     """`min_norm_2d_dual`'s steps on split = (t_p, n0, n1) (3, m), in the operations and order
