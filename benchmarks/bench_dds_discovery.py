@@ -98,6 +98,23 @@ def publisher(trial: int) -> None:
         rclpy.spin_once(node, timeout_sec=0.02)
 
 
+def _reap(p: subprocess.Popen, waited: bool = False) -> str:
+    """Wait for a process sent SIGINT; one still up after 10 s is killed (a participant that
+    hangs on its way out: the subscriber, once, in a `make bench` run right after the test
+    suite). Returns its unread stdout."""
+    if not waited:
+        try:
+            p.wait(timeout=10)
+            return ''
+        except subprocess.TimeoutExpired:
+            pass
+    role = ' '.join(map(str, p.args[3:]))
+    print(f'({role}, pid {p.pid}: still running 10 s after SIGINT, killed)', flush=True)
+    p.kill()
+    out = p.communicate()[0]
+    return out or ''
+
+
 def run(profile: Path, trials: int, domain: int) -> list:
     """(delay from publish to receipt [s] (inf: never arrived), matched at publish) per trial."""
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
@@ -119,8 +136,11 @@ def run(profile: Path, trials: int, domain: int) -> list:
         for p in others + [sub]:
             p.send_signal(signal.SIGINT)
         for p in others:
-            p.wait(timeout=10)
-        received = sub.communicate(timeout=10)[0]
+            _reap(p)
+        try:
+            received = sub.communicate(timeout=10)[0]
+        except subprocess.TimeoutExpired:   # its PLAN lines were flushed as they came
+            received = _reap(sub, waited=True)
     got = {int(m[1]): float(m[2]) for m in re.finditer(r'PLAN (\d+) ([\d.]+)', received)}
     return [(got[int(k)] - float(t) if int(k) in got else float('inf'), int(n))
             for k, t, n in sent]
