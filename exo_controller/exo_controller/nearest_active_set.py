@@ -173,13 +173,8 @@ def _sub_solve(gram, rest, x, free, k, lo, hi, root, sub, rhs, low, kept, z, nul
         for a in range(k):
             z[a] = z[a] + c * null[0, a]
         return 2
-    vv = vw = ww = ve = we = 0.0
-    for a in range(k):
-        vv += null[0, a] * null[0, a]
-    for a in range(k):
-        vw += null[0, a] * null[1, a]
-    for a in range(k):
-        ww += null[1, a] * null[1, a]
+    vv, vw, ww = _null_gram(null, k)
+    ve = we = 0.0
     for a in range(k):
         ve += null[0, a] * (x[free[a]] - z[a])
     for a in range(k):
@@ -284,13 +279,8 @@ def _chol_skipping(g, r, k, root, low, kept, z, null):
         for a in range(k):
             z[a] = z[a] - c * null[0, a]
         return 1
-    vv = vw = ww = vz = wz = 0.0
-    for a in range(k):
-        vv += null[0, a] * null[0, a]
-    for a in range(k):
-        vw += null[0, a] * null[1, a]
-    for a in range(k):
-        ww += null[1, a] * null[1, a]
+    vv, vw, ww = _null_gram(null, k)
+    vz = wz = 0.0
     for a in range(k):
         vz += null[0, a] * z[a]
     for a in range(k):
@@ -302,6 +292,20 @@ def _chol_skipping(g, r, k, root, low, kept, z, null):
     for a in range(k):
         z[a] = z[a] - cv * null[0, a] - cw * null[1, a]
     return 2
+
+
+@njit(**_JIT)
+def _null_gram(null, k):
+    """(v.v, v.w, w.w) of the two nullspace rows v, w = null[0, :k], null[1, :k], each summed
+    in order from 0.0."""
+    vv = vw = ww = 0.0
+    for a in range(k):
+        vv += null[0, a] * null[0, a]
+    for a in range(k):
+        vw += null[0, a] * null[1, a]
+    for a in range(k):
+        ww += null[1, a] * null[1, a]
+    return vv, vw, ww
 
 
 @njit(**_JIT)
