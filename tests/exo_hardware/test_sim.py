@@ -244,19 +244,26 @@ def _stepped(robot, q0, pieces):
     return sim
 
 
-def test_a_stalled_bridge_cycle_runs_the_gap_on_the_command_in_force(rehab4):
-    """Drives keep their last set-point while the master stalls: after a 100 ms gap the command
-    written in the late cycle acts over that cycle's last period only, not over the whole gap."""
-    q0 = raised_arm(rehab4)
-    held = ActuatorCommand(rehab4.joint_names, effort=rehab4.gravity_torque(q0))
-    push = ActuatorCommand(rehab4.joint_names, effort=rehab4.gravity_torque(q0) + 2.0)
-    sim = SimBackend(rehab4, initial_positions=q0, cycle_s=1e-3)
+def _push_after_one_cycle(robot):
+    """A 1 kHz sim holding a raised arm for one cycle, then written a 2 N m push (not yet
+    polled): (q0, held, push, sim)."""
+    q0 = raised_arm(robot)
+    held = ActuatorCommand(robot.joint_names, effort=robot.gravity_torque(q0))
+    push = ActuatorCommand(robot.joint_names, effort=robot.gravity_torque(q0) + 2.0)
+    sim = SimBackend(robot, initial_positions=q0, cycle_s=1e-3)
     sim.open()
     sim.enable()
     sim.poll(10.0)
     sim.write(held)
     sim.poll(10.001)
     sim.write(push)
+    return q0, held, push, sim
+
+
+def test_a_stalled_bridge_cycle_runs_the_gap_on_the_command_in_force(rehab4):
+    """Drives keep their last set-point while the master stalls: after a 100 ms gap the command
+    written in the late cycle acts over that cycle's last period only, not over the whole gap."""
+    q0, held, push, sim = _push_after_one_cycle(rehab4)
     st = sim.poll(10.101)
     assert st[0].values['substeps'] == '200'
     want = _stepped(rehab4, q0, [(held, 0.001), (held, 0.099), (push, 0.001)])
@@ -267,16 +274,7 @@ def test_a_stalled_bridge_cycle_runs_the_gap_on_the_command_in_force(rehab4):
 
 
 def test_an_on_time_cycle_applies_its_command_over_the_whole_interval(rehab4):
-    q0 = raised_arm(rehab4)
-    held = ActuatorCommand(rehab4.joint_names, effort=rehab4.gravity_torque(q0))
-    push = ActuatorCommand(rehab4.joint_names, effort=rehab4.gravity_torque(q0) + 2.0)
-    sim = SimBackend(rehab4, initial_positions=q0, cycle_s=1e-3)
-    sim.open()
-    sim.enable()
-    sim.poll(10.0)
-    sim.write(held)
-    sim.poll(10.001)
-    sim.write(push)
+    q0, held, push, sim = _push_after_one_cycle(rehab4)
     sim.poll(10.0024)                 # 1.4 periods: late, but not a stall
     want = _stepped(rehab4, q0, [(held, 0.001), (push, 0.0014)])
     np.testing.assert_array_equal(sim.q, want.q)
