@@ -110,11 +110,12 @@ class HtfSmoother:
         self._start = np.zeros(self.n)
         self._k = np.full(self.n, len(self._fractions) - 1)
         self._settled = True          # every joint at the end of its ramp
-        self._last_demand: Optional[np.ndarray] = None
-        self._prev_demand: Optional[np.ndarray] = None
-        self._last_list: Optional[list] = None      # the two as lists, or None: not kept
+        # the demand history as lists of floats: the last demand (None before the first) and
+        # the one before it (None if none); the output array, None while it is the last demand
+        # (a settled cycle passes the demand through in plain floats, no arrays kept)
+        self._last_list: Optional[list] = None
         self._prev_list: Optional[list] = None
-        self._output: Optional[np.ndarray] = None
+        self._out: Optional[np.ndarray] = None
 
     @property
     def enabled(self) -> bool:
@@ -127,16 +128,17 @@ class HtfSmoother:
 
     @property
     def output(self) -> Optional[np.ndarray]:
-        return None if self._output is None else self._output.copy()
+        """The last torque output (a copy), None before the first."""
+        if self._out is not None:
+            return self._out.copy()
+        return None if self._last_list is None else np.array(self._last_list)
 
     def reset(self) -> None:
         """Forget the history: the next demand passes through unsmoothed."""
         self._k[:] = len(self._fractions) - 1
         self._settled = True
-        self._last_demand = None
-        self._prev_demand = None
         self._last_list = self._prev_list = None
-        self._output = None
+        self._out = None
 
     def ramp_from(self, tau_from, joints=None) -> None:
         """Treat `tau_from` (N m, (n,)) as the torque output now (k = 0) and ramp from it.
@@ -150,45 +152,63 @@ class HtfSmoother:
         self._start = np.where(mask, tau_from, self._start)
         self._k = np.where(mask, 0, self._k)
         self._settled = bool((self._k >= len(self._fractions) - 1).all())
-        self._output = (tau_from.copy() if self._output is None
-                        else np.where(mask, tau_from, self._output))
-        self._last_demand = (tau_from.copy() if self._last_demand is None
-                             else np.where(mask, tau_from, self._last_demand))
-        self._prev_demand = self._last_demand.copy()
-        self._last_list = self._prev_list = None
+        last = None if self._last_list is None else np.array(self._last_list)
+        output = self._out if self._out is not None else last
+        self._out = tau_from.copy() if output is None else np.where(mask, tau_from, output)
+        last = tau_from.copy() if last is None else np.where(mask, tau_from, last)
+        self._last_list = self._prev_list = last.tolist()
 
-    def _any_step(self, demand: list) -> bool:
-        """Whether any joint's demand departs from the trend by more than the threshold; in
-        plain floats, the same arithmetic as `step`'s vector form."""
-        last = self._last_list if self._last_list is not None else self._last_demand.tolist()
-        if self._prev_demand is None:
-            trend = last
-        else:
-            prev = self._prev_list if self._prev_list is not None else self._prev_demand.tolist()
-            trend = [2.0 * a - b for a, b in zip(last, prev)]
-        for d, t, th in zip(demand, trend, self._threshold):
-            if abs(d - t) > th:
-                return True
-        return False
-
-    def step(self, demand) -> np.ndarray:
-        """The torque to output this cycle for the demanded `demand` (n,) [N m]."""
+    def step(self, demand, demand_list: Optional[list] = None) -> np.ndarray:
+        """The torque to output this cycle for the demanded `demand` (n,) [N m]; `demand_list`:
+        the same values as a list of floats, if the caller has them."""
         demand = np.asarray(demand, dtype=float)
-        if not self.enabled:
-            self._output = demand.copy()
+        if not self.steps >= 2:
+            self._out = demand.copy()
             return demand.copy()
-        if self._last_demand is None:
-            self._last_demand = demand.copy()
-            self._last_list = self._prev_list = None
-            self._output = demand.copy()
+        last = self._last_list
+        if last is None:
+            self._last_list, self._prev_list, self._out = demand.tolist(), None, None
             return demand.copy()
-        demand_list = demand.tolist()
-        if self._settled and not self._any_step(demand_list):   # no ramp running nor starting
-            out = demand.copy()
-            self._prev_demand, self._prev_list = self._last_demand, self._last_list
-            self._last_demand = self._output = out
-            self._last_list = demand_list
-            return out.copy()
+        if demand_list is None:
+            demand_list = demand.tolist()
+        if self._settled:   # no ramp running: does one start? (the vector form's test, in floats)
+            prev = self._prev_list
+            if prev is None:
+                for d, a, th in zip(demand_list, last, self._threshold):
+                    if abs(d - a) > th:
+                        break
+                else:
+                    self._prev_list, self._last_list, self._out = last, demand_list, None
+                    return demand.copy()
+            else:
+                for d, a, b, th in zip(demand_list, last, prev, self._threshold):
+                    if abs(d - (2.0 * a - b)) > th:
+                        break
+                else:
+                    self._prev_list, self._last_list, self._out = last, demand_list, None
+                    return demand.copy()
+        return self._ramp_step(demand, demand_list)
+
+    def _ramp_step(self, demand: np.ndarray, demand_list: list) -> np.ndarray:
+        """`step` in the vector form: a step (a departure from the trend of the last two
+        demands beyond the threshold) starts a ramp from the output; ramps advance one k."""
+        last = len(self._fractions) - 1
+        last_demand = np.array(self._last_list)
+        trend = last_demand if self._prev_list is None else \
+            2.0 * last_demand - np.array(self._prev_list)
+        output = self._out if self._out is not None else last_demand
+        steps = np.abs(demand - trend) > self.threshold
+        jump = steps & (self._k >= last)
+        if np.any(jump):
+            self._start = np.where(jump, output, self._start)
+            self._k = np.where(jump, 0, self._k)
+        self._k = np.minimum(self._k + 1, last)
+        frac = self._fractions[self._k]
+        out = np.where(self._k >= last, demand, self._start + frac * (demand - self._start))
+        self._prev_list, self._last_list = self._last_list, demand_list
+        self._out = out
+        self._settled = bool((self._k >= last).all())
+        return out.copy()
         last = len(self._fractions) - 1
         trend = self._last_demand if self._prev_demand is None else \
             2.0 * self._last_demand - self._prev_demand

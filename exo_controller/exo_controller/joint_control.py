@@ -73,6 +73,13 @@ class Mode(str, enum.Enum):
     HOLD = 'hold'
 
 
+# the members the cycle uses, looked up once: reading an enum member off its class costs about
+# 0.1 us in Python 3.11, and a cycle reads a dozen
+_TRACK, _HOLD = Mode.TRACK, Mode.HOLD
+_MODE_VALUES = {mode: mode.value for mode in Mode}
+_OK, _WARN, _ERROR = Level.OK, Level.WARN, Level.ERROR
+
+
 @dataclass(frozen=True)
 class LoopParams:
     """Everything the loop needs besides the robot; gains are per joint (n,) or scalars."""
@@ -272,16 +279,18 @@ def _checked_list(values, n: int, field: str) -> tuple:
     return arr, arr.tolist()
 
 
-def _clamped(values: list, bounds: list) -> list:
+def _clamped(values: list, bounds: list) -> tuple:
     """`safety.clamp_effort`'s min(max(tau, -limit), limit) in plain floats with numpy's
-    comparisons (a NaN passes through, as there): the entries within their bounds are the same
-    objects, so the list compares equal to `values` unless one was clamped."""
-    out = []
+    comparisons (a NaN passes through, as there), and which entries it changed: (the list, a
+    tuple of bools, or None if it changed none). Unchanged entries are the same objects."""
+    out, key = [], []
     for t, (lo, hi) in zip(values, bounds):
-        if not t >= lo and t == t:
-            t = lo
-        out.append(hi if t > hi else t)
-    return out
+        c = lo if not t >= lo and t == t else t
+        if c > hi:
+            c = hi
+        out.append(c)
+        key.append(c is not t)
+    return out, (tuple(key) if True in key else None)
 
 
 _new = object.__new__
@@ -370,6 +379,7 @@ class JointControlLoop:
             raise ControllerInputError(f'command_delay={params.command_delay_s} must be finite')
         self.params = params
         self._law_name = self.law.value
+        self._vsdh_law, self._position_law = self.law is Law.VSDH, self.law is Law.POSITION
         self._idle_message = {m: f'{m.value}ing with {self.law.value}' for m in Mode}
         self.period_s = period = 1.0 / params.rate_hz
         # damping held over the loop's unpredicted delay as well as its period (see prediction.py)
@@ -573,14 +583,14 @@ class JointControlLoop:
         values = {'law': self._law_name}
         if self._q is None:
             msg = self._state_error or 'no joint state received yet'
-            return None, [Status(STATUS_NAME, Level.ERROR, f'no valid joint state: {msg}; '
+            return None, [Status(STATUS_NAME, _ERROR, f'no valid joint state: {msg}; '
                                  'publishing nothing', values=_Values.of(values))]
         params = self.params
         problems = []
-        level = Level.OK
+        level = _OK
         if self._notice is not None:
             problems.append(self._notice)
-            level, self._notice = Level.WARN, None
+            level, self._notice = _WARN, None
         state_age = now_s - self._state_s
         state_fault = None
         if self._state_error is not None:
@@ -606,46 +616,46 @@ class JointControlLoop:
             if now_s - stamp > params.max_prediction_s:
                 # e.g. this process was stopped: its torques did not act as the history says,
                 # so no extrapolation that far; the bridge holds the arm by its command deadline
-                return None, [Status(STATUS_NAME, Level.WARN,
+                return None, [Status(STATUS_NAME, _WARN,
                                      f"joint state {1e3 * (now_s - stamp):.0f} ms old: beyond "
                                      f'max_prediction {1e3 * params.max_prediction_s:.0f} '
                                      'ms, no command until a fresh state',
                                      values=_Values.of(values))]
             # a command delay beyond max_prediction (a bridge that stalled) is predicted only
             # that far: refusing to command would leave no fresh delay to measure
-            if stamp != self._observed_stamp_s:
-                self.predictor.observe(self._q_list, self._v_list, stamp, command_delay)
-                self._observed_stamp_s = stamp
-            q, v, horizon = self.predictor.predict(self._q_list, self._v_list, stamp,
-                                                   now_s + command_delay, command_delay)
+            new_stamp = stamp != self._observed_stamp_s
+            self._observed_stamp_s = stamp
+            q, v, horizon = self.predictor.update(self._q_list, self._v_list, stamp,
+                                                  now_s + command_delay, command_delay,
+                                                  new_stamp)
             values['prediction_s'] = lambda: f'{horizon:.4f}'
         if delay_warning is not None:
             problems.append(delay_warning)
-            level = max(level, Level.WARN)
-        mode = Mode.TRACK
+            level = max(level, _WARN)
+        mode = _TRACK
         if state_fault is not None:
-            mode = Mode.HOLD
+            mode = _HOLD
             problems.append(state_fault)
-            level = Level.ERROR
+            level = _ERROR
         if ref_fault is not None:
-            mode = Mode.HOLD
+            mode = _HOLD
             problems.append(ref_fault)
-            level = Level.ERROR
+            level = _ERROR
         elif self._ref is None:
-            mode = Mode.HOLD
+            mode = _HOLD
             problems.append('no reference: holding position')
         target = None
-        if mode is Mode.TRACK:
+        if mode is _TRACK:
             try:
                 target = self._target(now_s, q)
             except ControllerError as err:
                 self._ref, self._ref_error = None, f'reference rejected: {err}'
-                mode, level = Mode.HOLD, Level.ERROR
+                mode, level = _HOLD, _ERROR
                 problems.append(self._ref_error)
         entering = mode is not self._mode
-        if mode is Mode.HOLD and (entering or self._q_hold is None):
+        if mode is _HOLD and (entering or self._q_hold is None):
             self._q_hold = q.copy()
-        if self.law is Law.POSITION:
+        if self._position_law:
             cmd, extra_level = self._position_command(now_s, mode, target, entering, problems)
         else:
             cmd, extra_level = self._torque_command(now_s, dt, q, v, mode, target, entering,
@@ -654,7 +664,7 @@ class JointControlLoop:
             level = extra_level
         if cmd is not None:
             mode = cmd.mode
-        values['mode'] = mode.value
+        values['mode'] = _MODE_VALUES[mode]
         self._mode = mode
         self._was_state_fault = state_fault is not None
         message = '; '.join(problems) if problems else self._idle_message[mode]
@@ -663,7 +673,7 @@ class JointControlLoop:
     def _target(self, now_s: float, q: np.ndarray):
         """The law's reference at `now_s`: (q_d, v_d, a_d) or a VSDH target point."""
         ref = self._ref
-        if self.law is Law.VSDH:
+        if self._vsdh_law:
             if self._plane_pending:
                 self.vsdh.set_goal(self.vsdh.x_d, p_start=self.robot.end_point(q),
                                    plane_target=self._plane_target)
@@ -680,16 +690,16 @@ class JointControlLoop:
     def _position_command(self, now_s, mode, target, entering, problems):
         if entering:
             self.stream.reset()
-        if mode is Mode.HOLD:
+        if mode is _HOLD:
             q_d, v_d = self._q_hold, np.zeros(self.n)
         else:
             q_d, v_d = target[0], target[1]
         out = self.stream.step(now_s, q_d, v_d)
         if out is None:
-            return None, Level.OK
-        lvl = Level.OK
+            return None, _OK
+        lvl = _OK
         if np.any(out.clamped):
-            lvl = Level.WARN
+            lvl = _WARN
             problems.append('position/velocity clamped to the joint limits on '
                             f'{[self.names[i] for i in np.flatnonzero(out.clamped)]}')
         return JointCommand(self.names, position=out.position, velocity=out.velocity,
@@ -697,15 +707,15 @@ class JointControlLoop:
 
     def _torque_command(self, now_s, dt, q, v, mode, target, entering, state_fault, problems,
                         values):
-        level = Level.OK
+        level = _OK
         if self._last_output is None:
             self.htf.ramp_from(np.zeros(self.n))
         elif entering or (self._was_state_fault and not state_fault):
             self.htf.ramp_from(self._last_output)
         smoothed = False
-        if mode is Mode.HOLD:
+        if mode is _HOLD:
             tau = self.hold_law.step(now_s, q, v, self._q_hold)
-        elif self.law is Law.VSDH:
+        elif self._vsdh_law:
             # HTF on the torque without the plane term, the constraint force solved after it
             tau = self.vsdh.step(now_s, q, v, target, tau0_filter=self.htf.step)
             smoothed = True
@@ -724,20 +734,19 @@ class JointControlLoop:
             self._ref, self._ref_error = None, 'law produced a non-finite torque'
             self._q_hold = q.copy()
             tau = self.hold_law.step(now_s, q, v, self._q_hold)
-            mode, level, entering = Mode.HOLD, Level.ERROR, True
+            mode, level, entering = _HOLD, _ERROR, True
             tau_list = tau.tolist()
-        if mode is Mode.TRACK and self._vsd_any:
+        if mode is _TRACK and self._vsd_any:
             if entering:
                 self.vsd.reset(q, v, tau if self._last_output is None else self._last_output)
             tau = self.vsd.step(tau, q, v, dt)
             tau_list = tau.tolist()
-        clamped_list = _clamped(tau_list, self._effort_bounds)
-        if clamped_list != tau_list:
+        clamped_list, key = _clamped(tau_list, self._effort_bounds)
+        if key is not None:
             tau = np.array(clamped_list)
             self._clamped = True
-            if level < Level.WARN:
-                level = Level.WARN
-            key = tuple([c != t for c, t in zip(clamped_list, tau_list)])
+            if level < _WARN:
+                level = _WARN
             message = self._clamp_message.get(key)
             if message is None:     # one per set of clamped joints (a clamp lasts many cycles)
                 message = self._clamp_message[key] = (
@@ -746,7 +755,7 @@ class JointControlLoop:
             problems.append(message)
         else:
             self._clamped = False
-        out = np.array(tau) if smoothed else self.htf.step(tau)
+        out = np.array(tau) if smoothed else self.htf.step(tau, clamped_list)
         self._last_output = out
         if self.predictor is not None:
             self.predictor.record(now_s, out)
@@ -769,7 +778,7 @@ class JointControlLoop:
                 'delay_budget_ms': f'{1e3 * self.params.delay_budget_s:.1f}'}
             budget = max(self.params.delay_budget_s, self.period_s)
             self._delay_warning = None
-            if st.samples >= 100 and self.law is not Law.POSITION and unpredicted > budget:
+            if st.samples >= 100 and not self._position_law and unpredicted > budget:
                 what = ('unpredicted loop delay (p99 - median)' if self.predictor is not None
                         else 'loop delay p99 (no delay compensation)')
                 self._delay_warning = (f'{what} {1e3 * unpredicted:.0f} ms exceeds the delay '

@@ -153,6 +153,7 @@ class StatePredictor:
         self._sent_buf = np.empty(2 * self._history)
         self._tau_buf = np.empty((2 * self._history, robot.nq))
         self._count = 0
+        self._last_sent_s = -math.inf
         self.bias_time_constant_s = float(bias_time_constant_s)
         self.max_bias_rad_s2 = float(max_bias_rad_s2)
         self._bias = np.zeros(robot.nq)
@@ -223,12 +224,13 @@ class StatePredictor:
         read off the last `predict`'s substeps when it started from the previous measurement
         and reached this one (linear between the two substep ends around it), else integrated.
         The update itself runs in the next `predict`'s compiled call (or when `bias` is read).
-        q, v: arrays, or lists of floats (taken as they are, the joint controller's form).
+        q, v: arrays, or lists of floats (the joint controller's form: kept, not copied, so
+        they must not change afterwards).
         """
         if self._pending is not None:
             self._apply_pending()
-        v_list = list(v) if type(v) is list else np.asarray(v, dtype=float).tolist()
-        last, self._last = self._last, (list(q) if type(q) is list else
+        v_list = v if type(v) is list else np.asarray(v, dtype=float).tolist()
+        last, self._last = self._last, (q if type(q) is list else
                                         np.asarray(q, dtype=float).tolist(), v_list,
                                         float(stamp_s))
         if last is None or not self._count:
@@ -243,25 +245,26 @@ class StatePredictor:
             k = int(x)
             if k > pred[6]:
                 k = pred[6]
-            self._pending = (np.array(v_list), pred[5], k, x - k,
-                             dt / (dt + self.bias_time_constant_s), dt)
+            self._pending = (v_list, pred[5], k, x - k, dt / (dt + self.bias_time_constant_s),
+                             dt)
         else:
             v_pred = self._euler(last[0], last[1], last[2], dt, command_delay_s, self._bias)[1]
-            self._pending = (np.array(v_list), v_pred.reshape(-1, 1), -1, 0.0,
+            self._pending = (v_list, v_pred.reshape(-1, 1), -1, 0.0,
                              dt / (dt + self.bias_time_constant_s), dt)
 
     def _apply_pending(self) -> None:
         v_meas, trajectory, k, frac, alpha, dt = self._pending
         self._pending = None
-        _bias_update(self._bias, v_meas, trajectory, k, frac, alpha, dt, self.max_bias_rad_s2)
+        _bias_update(self._bias, np.array(v_meas, dtype=float), trajectory, k, frac, alpha, dt,
+                     self.max_bias_rad_s2)
 
     def record(self, sent_s: float, tau: np.ndarray) -> None:
         """A torque command sent at `sent_s` (loop time base)."""
         count = self._count
-        if count and sent_s < self._sent_buf[count - 1]:
+        if count and sent_s < self._last_sent_s:
             self.reset()
             count = 0
-        elif count == self._sent_buf.shape[0]:
+        elif count == 2 * self._history:
             keep = self._history - 1
             self._sent_buf[:keep] = self._sent_buf[count - keep:count]
             self._tau_buf[:keep] = self._tau_buf[count - keep:count]
@@ -269,6 +272,50 @@ class StatePredictor:
         self._sent_buf[count] = sent_s
         self._tau_buf[count] = tau
         self._count = count + 1
+        self._last_sent_s = sent_s
+
+    def update(self, q: list, v: list, stamp_s: float, until_s: float, command_delay_s: float,
+               observe: bool = True) -> Tuple[np.ndarray, np.ndarray, float]:
+        """`observe` (if `observe`) then `predict`, the same results in one call: the joint
+        controller's per-cycle path. In the usual cycle (the previous prediction started from
+        the previous measurement and covers this one, the horizon is one model segment) the
+        bias update and the substeps are one compiled call; otherwise the two are called.
+        q, v: lists of floats, kept as `observe` keeps them.
+        """
+        last = self._last
+        if (observe and last is not None and self._pending is None and self._count
+                and type(q) is list and type(v) is list):
+            dt = stamp_s - last[2]
+            pred = self._prediction
+            horizon = until_s - stamp_s
+            if horizon > self.max_horizon_s:
+                horizon = self.max_horizon_s
+            n_steps = max(1, int(math.ceil(horizon / self.step_s - 1e-9)))
+            if (0.0 < dt <= self.max_horizon_s and pred is not None and pred[0] == last[2]
+                    and dt <= pred[1] and pred[2] == last[0] and pred[3] == last[1]
+                    and horizon > 0.0 and n_steps <= self.MODEL_SUBSTEPS):
+                x = dt / pred[4]
+                k = int(x)
+                if k > pred[6]:
+                    k = pred[6]
+                self._last = (q, v, float(stamp_s))
+                h = horizon / n_steps
+                q_arr, v_arr = np.array(q, dtype=float), np.array(v, dtype=float)
+                if self._terms_key != (q, v):
+                    self._terms_key, self._terms = (q, v), self._evaluate(q_arr, v_arr)
+                minv, nle = self._terms
+                trajectory = np.empty((len(q), n_steps + 1))
+                # observe's bias update, then predict's substeps (as `_euler` makes them)
+                _segment(q_arr, v_arr, h, n_steps, stamp_s + 0.5 * h - command_delay_s,
+                         self._sent_buf, self._tau_buf, self._count, self._history, -1, minv,
+                         nle, self._bias, self._limits, self._friction, trajectory, 0, True,
+                         v_arr, pred[5], k, x - k, dt / (dt + self.bias_time_constant_s), dt,
+                         self.max_bias_rad_s2)
+                self._prediction = (stamp_s, horizon, q, v, h, trajectory, n_steps - 1)
+                return q_arr, v_arr, horizon
+        if observe:
+            self.observe(q, v, stamp_s, command_delay_s)
+        return self.predict(q, v, stamp_s, until_s, command_delay_s)
 
     def predict(self, q, v, stamp_s: float, until_s: float,
                 command_delay_s: float) -> Tuple[np.ndarray, np.ndarray, float]:
@@ -281,8 +328,10 @@ class StatePredictor:
             horizon = self.max_horizon_s
         if horizon <= 0.0 or not self._count:
             return np.array(q, dtype=float), np.array(v, dtype=float), 0.0
-        q = list(q) if type(q) is list else np.asarray(q, dtype=float).tolist()
-        v = list(v) if type(v) is list else np.asarray(v, dtype=float).tolist()
+        if type(q) is not list:
+            q = np.asarray(q, dtype=float).tolist()
+        if type(v) is not list:
+            v = np.asarray(v, dtype=float).tolist()
         q_end, v_end, h, trajectory = self._euler(q, v, stamp_s, horizon, command_delay_s,
                                                   self._bias, self._pending)
         self._pending = None
@@ -333,6 +382,9 @@ class StatePredictor:
         apply = pending is not None
         if not apply:
             pending = self._no_pending
+        else:   # the measured v, read before the substeps change v_arr (usually the same list)
+            pending = (v_arr if pending[0] is v else np.array(pending[0], dtype=float),
+                       *pending[1:])
         # torque acting at each substep's middle: the last one sent command_delay_s before it
         t_act = t + 0.5 * h - command_delay_s
         segment = self.MODEL_SUBSTEPS

@@ -84,23 +84,21 @@ def test_smoother_passes_a_fast_smooth_demand_without_lag():
     np.testing.assert_array_equal(out, demand)
 
 
-class _ArrayHtf(HtfSmoother):
-    """The step test as it was, from the demand arrays (the oracle of the kept lists)."""
+class _VectorHtf(HtfSmoother):
+    """Every cycle through the vector form, settled or not (the oracle of the settled cycles
+    in plain floats)."""
 
-    def _any_step(self, demand) -> bool:
-        last = self._last_demand.tolist()
-        trend = last if self._prev_demand is None else \
-            [2.0 * a - b for a, b in zip(last, self._prev_demand.tolist())]
-        return any(abs(d - t) > th for d, t, th in zip(demand, trend, self._threshold))
+    _settled = property(lambda self: False, lambda self, value: None)
 
 
-def test_the_kept_demand_lists_are_the_arrays():
-    """Random demands (smooth runs, steps, ramps from a torque, resets): the same outputs bit
-    for bit as the test on the arrays, and a kept list is always its array's values."""
+def test_the_settled_cycles_in_floats_are_the_vector_form():
+    """Random demands (smooth runs, steps, ramps from a torque, resets, demands given with and
+    without their list): the same outputs bit for bit as the vector form in every cycle."""
     rng = np.random.default_rng(23)
     for steps in (0, 2, 10):
-        fast, ref = HtfSmoother(4, steps, 0.5), _ArrayHtf(4, steps, 0.5)
+        fast, ref = HtfSmoother(4, steps, 0.5), _VectorHtf(4, steps, 0.5)
         demand = np.zeros(4)
+        passed = 0
         for k in range(3000):
             event = rng.uniform()
             if event < 0.01:
@@ -108,11 +106,14 @@ def test_the_kept_demand_lists_are_the_arrays():
                     s.reset()
             elif event < 0.02:
                 tau = rng.uniform(-5.0, 5.0, 4)
+                joints = rng.uniform(size=4) < 0.5 if rng.uniform() < 0.5 else None
                 for s in (fast, ref):
-                    s.ramp_from(tau)
+                    s.ramp_from(tau, joints)
             demand = demand + (rng.uniform(-3.0, 3.0, 4) if rng.uniform() < 0.05
                                else rng.uniform(-0.1, 0.1, 4))
-            assert fast.step(demand).tobytes() == ref.step(demand).tobytes()
-            for lst, arr in ((fast._last_list, fast._last_demand),
-                             (fast._prev_list, fast._prev_demand)):
-                assert lst is None or lst == arr.tolist()
+            given = demand.tolist() if rng.uniform() < 0.5 else None
+            passed += fast._settled and fast._last_list is not None
+            assert fast.step(demand, given).tobytes() == ref.step(demand).tobytes()
+            assert fast.output.tobytes() == ref.output.tobytes()
+            assert fast.ramping.tolist() == ref.ramping.tolist()
+        assert steps < 2 or passed > 1000      # the settled path ran

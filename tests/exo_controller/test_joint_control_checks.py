@@ -90,11 +90,12 @@ def test_the_float_clamp_is_clamp_effort_bit_for_bit():
         if k % 5 == 0:
             tau[pick[1]] = rng.choice(edges)
         tau_list = tau.tolist()
-        out = _clamped(tau_list, [(-lim, lim) for lim in limit.tolist()])
+        out, key = _clamped(tau_list, [(-lim, lim) for lim in limit.tolist()])
         expected, mask = clamp_effort(tau, limit)
         assert np.array(out).tobytes() == expected.tobytes()
-        assert [c != t for c, t in zip(out, tau_list)] == mask.tolist()
-        assert (out != tau_list) == bool(np.any(mask & ~np.isnan(tau)))
+        changed = mask & ~np.isnan(tau)
+        assert key == (tuple(changed.tolist()) if changed.any() else None)
+        assert all((c is t) == (not m) for c, t, m in zip(out, tau_list, changed))
         clamped_some += bool(np.any(mask))
     assert clamped_some > 1000
 

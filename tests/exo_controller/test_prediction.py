@@ -388,3 +388,47 @@ def test_the_compiled_kernels_are_their_python_source():
             runs.append((i, qa.tobytes(), va.tobytes(), traj.tobytes(), b.tobytes()))
         assert runs[0] == runs[1]
         assert runs[0][0] >= p._count - 20
+
+
+def test_update_is_observe_then_predict_bit_for_bit():
+    """`update` (the loop's one call per cycle) against `observe` (on a new stamp) and
+    `predict`: the same predictions and biases, bytes, over cycles with repeated stamps, old
+    states, multi-segment horizons, commands whose time runs back (a reset) and array inputs;
+    most cycles take its one-call path."""
+    robot = load_robot('rehab4')
+    rng = np.random.default_rng(29)
+    fused, ref = (StatePredictor(robot, viscous_friction=0.4, coulomb_friction=0.05)
+                  for _ in range(2))
+    calls = []
+    fused.observe = lambda *args: (calls.append(args), StatePredictor.observe(fused, *args))
+    mid, amp = (robot.lower + robot.upper) / 2, 0.3 * (robot.upper - robot.lower)
+    stamp, t, new_stamps = -1.0, 0.0, 0
+    for k in range(2000):
+        t += 0.005
+        event = rng.uniform()
+        if event < 0.9 or k < 3:
+            stamp_new = t - rng.uniform(0.001, 0.004)
+        elif event < 0.95:
+            stamp_new = stamp                             # no new state this cycle
+        else:
+            stamp_new = t - rng.uniform(0.01, 0.05)       # an old one: several segments
+        new = stamp_new != stamp
+        stamp = stamp_new
+        q = (mid + amp * np.sin(0.01 * k + np.arange(4))).tolist()
+        v = (rng.normal(0.0, 0.5, 4)).tolist()
+        delay = 0.005 if rng.uniform() < 0.9 else rng.uniform(0.0, 0.02)
+        if rng.uniform() < 0.02:
+            q, v = np.array(q), np.array(v)
+        new_stamps += new
+        out = fused.update(q, v, stamp, t + delay, delay, new)
+        if new:
+            ref.observe(q, v, stamp, delay)
+        expected = ref.predict(q, v, stamp, t + delay, delay)
+        assert [np.asarray(x).tobytes() for x in out] == \
+            [np.asarray(x).tobytes() for x in expected]
+        assert fused.bias.tobytes() == ref.bias.tobytes()
+        tau = rng.normal(0.0, 3.0, 4)
+        sent = t - 0.5 if rng.uniform() < 0.005 else t      # time running back: a reset
+        for p in (fused, ref):
+            p.record(sent, tau)
+    assert len(calls) < 0.3 * new_stamps
