@@ -35,7 +35,7 @@ import math
 from pathlib import Path
 from dataclasses import dataclass, fields, replace
 from collections.abc import Mapping as MappingABC
-from typing import Any, Callable, Mapping, Optional, Sequence, Union
+from typing import Any, Callable, Mapping, Optional, Sequence, Tuple, Union
 
 import numpy as np
 import yaml
@@ -226,12 +226,13 @@ class JointCommand:
 
 
 class _Values(MappingABC):
-    """A status's values; an entry given as a callable is formatted only when read, since most
-    cycles' diagnostics are never published (the node publishes changes and a heartbeat)."""
+    """A status's values; an entry given as (function, argument) is formatted, function(argument),
+    only when read, since most cycles' diagnostics are never published (the node publishes
+    changes and a heartbeat)."""
 
     __slots__ = ('_raw',)
 
-    def __init__(self, **items: Union[str, Callable[[], str]]) -> None:
+    def __init__(self, **items: Union[str, Tuple[Callable[[Any], str], Any]]) -> None:
         self._raw = items
 
     @classmethod
@@ -241,7 +242,7 @@ class _Values(MappingABC):
         values._raw = raw
         return values
 
-    def __setitem__(self, key: str, value: Union[str, Callable[[], str]]) -> None:
+    def __setitem__(self, key: str, value: Union[str, Tuple[Callable[[Any], str], Any]]) -> None:
         self._raw[key] = value
 
     def update(self, other: Mapping) -> None:
@@ -249,7 +250,7 @@ class _Values(MappingABC):
 
     def __getitem__(self, key: str) -> str:
         value = self._raw[key]
-        return value() if callable(value) else value
+        return value[0](value[1]) if type(value) is tuple else value
 
     def __iter__(self):
         return iter(self._raw)
@@ -259,6 +260,22 @@ class _Values(MappingABC):
 
     def __repr__(self) -> str:
         return repr(dict(self.items()))
+
+
+# the formatters of the lazily formatted status values
+_f3, _f4 = '{:.3f}'.format, '{:.4f}'.format
+
+
+def _max_abs(effort: np.ndarray) -> str:
+    return f'{float(np.abs(effort).max()):.3f}'
+
+
+def _plane_distance(out) -> str:
+    return f'{out.plane_distance_m:.3e}'
+
+
+def _goal_error(out) -> str:
+    return f'{float(np.linalg.norm(out.dx)):.3e}'
 
 
 def _checked(values, n: int, field: str) -> np.ndarray:
@@ -598,7 +615,7 @@ class JointControlLoop:
         elif state_age > params.command_timeout_s:
             state_fault = ('stale joint state: older than command_timeout '
                            f'{params.command_timeout_s} s')
-        values['state_age_s'] = lambda: f'{state_age:.3f}'
+        values['state_age_s'] = (_f3, state_age)
         ref_fault = self._ref_error
         if ref_fault is None and self._ref is not None and params.reference_timeout_s > 0.0:
             age = now_s - self._ref.received_s
@@ -628,7 +645,7 @@ class JointControlLoop:
             q, v, horizon = self.predictor.update(self._q_list, self._v_list, stamp,
                                                   now_s + command_delay, command_delay,
                                                   new_stamp)
-            values['prediction_s'] = lambda: f'{horizon:.4f}'
+            values['prediction_s'] = (_f4, horizon)
         if delay_warning is not None:
             problems.append(delay_warning)
             level = max(level, _WARN)
@@ -721,8 +738,8 @@ class JointControlLoop:
             smoothed = True
             last = self.vsdh.last
             if last is not None and self.vsdh.plane is not None:
-                values['plane_distance_m'] = lambda: f'{last.plane_distance_m:.3e}'
-            values['goal_error_m'] = lambda: f'{float(np.linalg.norm(last.dx)):.3e}'
+                values['plane_distance_m'] = (_plane_distance, last)
+            values['goal_error_m'] = (_goal_error, last)
         else:
             if (entering or self._ref is not self._tracked_ref) and hasattr(self.tracker, 'reset'):
                 self.tracker.reset()
@@ -759,7 +776,7 @@ class JointControlLoop:
         self._last_output = out
         if self.predictor is not None:
             self.predictor.record(now_s, out)
-        values['max_abs_effort_nm'] = lambda: f'{float(np.abs(out).max()):.3f}'
+        values['max_abs_effort_nm'] = (_max_abs, out)
         return JointCommand(self.names, effort=out, mode=mode), level
 
     def _delay_check(self, now_s: float, values: dict) -> Optional[str]:

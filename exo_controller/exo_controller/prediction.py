@@ -176,6 +176,10 @@ class StatePredictor:
         # the last prediction: (stamp, horizon, q, v it started from, substep h, the
         # velocities per joint at the substep ends (n, substeps + 1), the first the start's)
         self._prediction: Optional[tuple] = None
+        # `update`'s substep velocities, two arrays per substep count (one may hold the
+        # previous prediction, which its bias update reads)
+        self._trajectories = {k: (np.empty((robot.nq, k + 1)), np.empty((robot.nq, k + 1)))
+                              for k in range(1, self.MODEL_SUBSTEPS + 1)}
 
     @property
     def bias(self) -> np.ndarray:
@@ -290,7 +294,9 @@ class StatePredictor:
             horizon = until_s - stamp_s
             if horizon > self.max_horizon_s:
                 horizon = self.max_horizon_s
-            n_steps = max(1, int(math.ceil(horizon / self.step_s - 1e-9)))
+            n_steps = math.ceil(horizon / self.step_s - 1e-9)
+            if n_steps < 1:
+                n_steps = 1
             if (0.0 < dt <= self.max_horizon_s and pred is not None and pred[0] == last[2]
                     and dt <= pred[1] and pred[2] == last[0] and pred[3] == last[1]
                     and horizon > 0.0 and n_steps <= self.MODEL_SUBSTEPS):
@@ -302,9 +308,13 @@ class StatePredictor:
                 h = horizon / n_steps
                 q_arr, v_arr = np.array(q, dtype=float), np.array(v, dtype=float)
                 if self._terms_key != (q, v):
-                    self._terms_key, self._terms = (q, v), self._evaluate(q_arr, v_arr)
+                    self._terms_key = (q, v)
+                    self._terms = (pin.computeMinverse(self.model, self.data, q_arr),
+                                   pin.nonLinearEffects(self.model, self.data, q_arr, v_arr))
                 minv, nle = self._terms
-                trajectory = np.empty((len(q), n_steps + 1))
+                # the pair for this many substeps that does not hold the previous prediction
+                pair = self._trajectories[n_steps]
+                trajectory = pair[1] if pair[0] is pred[5] else pair[0]
                 # observe's bias update, then predict's substeps (as `_euler` makes them)
                 _segment(q_arr, v_arr, h, n_steps, stamp_s + 0.5 * h - command_delay_s,
                          self._sent_buf, self._tau_buf, self._count, self._history, -1, minv,
