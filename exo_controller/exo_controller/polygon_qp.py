@@ -312,9 +312,10 @@ _NO_TIE = 10.0         # the optimum's objective rise margin over the tie gap (r
 
 def min_sum_2d_simplex(t_p: list, n0: list, n1: list, t_min: Sequence[float],
                        t_max: Sequence[float], tol: float, start: tuple = (0, 1),
-                       certificate: Optional[list] = None) -> tuple:
+                       certificate: Optional[list] = None, as_array: bool = False) -> tuple:
     """`min_sum_2d_lists` by a dual simplex over cable pairs, warm-started from the pair
-    `start` (the last optimum's): (result as `min_sum_2d_lists`'s, the optimal pair or None).
+    `start` (the last optimum's): (result as `min_sum_2d_lists`'s, the optimal pair or None);
+    with `as_array`, a vertex found by the pivots comes as a float64 array, not a list.
 
     Every non-parallel pair (i, j) with c = N^T 1 = mu_i n_i + mu_j n_j is dual feasible once
     each cable sits on the bound its multiplier's sign picks (lower for mu > 0); a pivot brings
@@ -338,7 +339,7 @@ def min_sum_2d_simplex(t_p: list, n0: list, n1: list, t_min: Sequence[float],
                            _ROOT, out, codes)
     if found == 0:
         i, j = codes[:2].tolist()
-        return out.tolist(), (i, j)
+        return (out if as_array else out.tolist()), (i, j)
     if found > 0:
         if certificate is not None:
             certificate[:] = _bounds(codes, found)

@@ -54,15 +54,18 @@ from operator import mul, sub
 from typing import Optional
 
 import clarabel
+import numba
 import numpy as np
 import osqp
 import scipy.sparse as sp
 from scipy.optimize import linprog
 
+from .compiled import njit
 from .errors import ControllerInputError
 from .feasibility import Svd2D, check_bounds, nullspace_split, nullspace_split_2d, svd_2d
 from .minimax_2d import min_max_norm_2d
-from .nearest_active_set import _chol_loops, _chol_solve, nearest_active_set, nearest_with_fit
+from .nearest_active_set import (_chol_loops, _chol_solve, _fit, nearest_active_set,
+                                 nearest_with_fit)
 from .polygon_qp import (feasible_tol, min_norm_2d, min_norm_2d_dual, min_sum_2d,
                          min_sum_2d_simplex)
 from .safety import check_vector
@@ -77,6 +80,25 @@ _OSQP_TIGHT = dict(eps_abs=1e-10, eps_rel=1e-10, max_iter=50000)
 _INF = float('inf')
 _FLOAT64 = np.dtype(np.float64)
 _SCALE_MARGIN = 0.999     # a scaled torque just inside the boundary, so the method's solve succeeds
+
+
+# A and tau as they come from the caller: any layout, read-only or not
+_IN_A = numba.types.Array(numba.float64, 2, 'A', readonly=True)
+_IN_TAU = numba.types.Array(numba.float64, 1, 'A', readonly=True)
+
+
+@njit(numba.void(_IN_A, _IN_TAU, numba.float64[::1], numba.float64[::1], numba.float64[::1],
+                 numba.float64[::1]))
+def _clip_fit(jacobian, tau, lo, hi, t, fit):  # pragma: no cover (compiled)
+    """t clipped to [lo, hi] in place, and (max |A t - tau|, the margin) of it into fit: the
+    bits of `TensionSolver._clip_and_check` (`nearest_active_set._fit`)."""
+    for j in range(t.shape[0]):
+        x = t[j]
+        if x < lo[j]:
+            t[j] = lo[j]
+        elif x > hi[j]:
+            t[j] = hi[j]
+    _fit(jacobian, tau, lo, hi, t, fit)
 
 
 class AllocationMethod(str, enum.Enum):
@@ -137,6 +159,7 @@ class TensionSolver:
             raise ControllerInputError(f'{residual_tol_nm=} must be > 0')
         self.n_joints, self.n_cables = n_joints, n_cables
         self._method_name = self.method.value
+        self._min_norm_method = self.method is AllocationMethod.MIN_NORM
         self._shape = (n_joints, n_cables)
         self.t_min, self.t_max = check_bounds(t_min, t_max, n_cables)
         self.residual_tol_nm = float(residual_tol_nm)
@@ -146,6 +169,7 @@ class TensionSolver:
         self._certificate = []            # the bounds that proved the last polygon empty
         self._dual_last = [False]         # min_norm's last polygon optimum was T_u (a hint)
         self._lo, self._hi = self.t_min.tolist(), self.t_max.tolist()
+        self._fit = np.empty(2)        # `_result_2d`'s residual and margin
         self._polygon = self.exact_2d and n_cables == n_joints + 2 and self.method in (
             AllocationMethod.MIN_NORM, AllocationMethod.MIN_SUM)
         self._setup_osqp()
@@ -200,7 +224,7 @@ class TensionSolver:
             if split is not None:
                 tensions, status = self._polygon_2d(split)
                 if tensions is not None:
-                    result = self._result_lists(rows, tau_list, tensions, status, start)
+                    result = self._result_2d(jac, tau, tensions, status, start)
                     if result is not None:
                         return result
                 elif status is None:
@@ -219,8 +243,7 @@ class TensionSolver:
                     raise ControllerInputError('method safety needs the reaction map of the state')
                 tensions, feasible, status = self._safety(jac, tau, reaction, svd)
                 if feasible and status.startswith('safety'):
-                    result = self._result_lists(jac.tolist(), tau.tolist(), tensions.tolist(),
-                                                status, start)
+                    result = self._result_2d(jac, tau, tensions, status, start)
                     if result is not None:
                         return result
         finally:
@@ -237,18 +260,18 @@ class TensionSolver:
         return svd
 
     def _polygon_2d(self, split):
-        """min_norm / min_sum on the plain-float split: (T list, status) when solved, (None,
-        None) when the polygon is empty (the nearest tensions), (None, 'general') for a min_sum
-        tie (`_min_sum` then decides as before)."""
+        """min_norm / min_sum on the plain-float split: (T, status) when solved (a list, or
+        an array from min_sum's pivots), (None, None) when the polygon is empty (the nearest
+        tensions), (None, 'general') for a min_sum tie (`_min_sum` then decides as before)."""
         t_bar, n0, n1 = split
         certificate = self._certificate
         certificate.clear()
-        if self.method is AllocationMethod.MIN_NORM:
+        if self._min_norm_method:
             t = min_norm_2d_dual(t_bar, n0, n1, self.t_min, self.t_max, self._bound_tol,
                                  certificate, self._dual_last)
             return (None, None) if t is None else (t, 'polygon min_norm')
         t, pair = min_sum_2d_simplex(t_bar, n0, n1, self.t_min, self.t_max, self._bound_tol,
-                                     self._sum_pair, certificate)
+                                     self._sum_pair, certificate, as_array=True)
         if pair is not None:
             self._sum_pair = pair
         if t is None:
@@ -672,14 +695,17 @@ class TensionSolver:
         margin = min(min(map(sub, t, self._lo)), min(map(sub, self._hi, t)))
         return max([abs(sum(map(mul, row, t)) - b) for row, b in zip(rows, tau_list)]), margin
 
-    def _result_lists(self, rows, tau_list, tensions, status, start):
-        """`_result` for a polygon solution given as plain floats; None when its residual is
-        above half the tolerance (then A T_bar = tau may not hold: the general path decides,
-        as it did before the residual of T_bar was left out of the split)."""
-        t, residual, margin = self._clip_and_check(rows, tau_list, tensions)
+    def _result_2d(self, jac, tau, tensions, status, start):
+        """`_result` for a polygon solution (a list or an array, not changed); None when its
+        residual is above half the tolerance (then A T_bar = tau may not hold: the general
+        path decides, as it did before the residual of T_bar was left out of the split). The
+        clip and the checks are `_clip_and_check`'s, compiled (`_clip_fit`)."""
+        arr = np.array(tensions, dtype=float)
+        fit = self._fit
+        _clip_fit(jac, tau, self.t_min, self.t_max, arr, fit)
+        residual, margin = fit.tolist()
         if not (residual <= 0.5 * self.residual_tol_nm and isfinite(margin)):
             return None
-        arr = np.array(t)
         arr.setflags(write=False)
         return AllocationResult(tensions_n=arr, feasible=True, residual_nm=residual,
                                 margin_n=margin, method=self._method_name,

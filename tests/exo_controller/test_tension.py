@@ -269,3 +269,33 @@ def test_allocation_result_is_a_frozen_dataclass_with_a_default_scale():
         a.feasible = False
     assert dataclasses.replace(a, scale=0.5).scale == 0.5
     assert 'scale=1.0' in repr(a)
+
+
+def test_the_compiled_clip_and_check_is_the_plain_float_one(robot):
+    """`_result_2d`'s compiled clip and checks (`_clip_fit`) against `_clip_and_check` in plain
+    floats: the same tensions, residual and margin, bits, on random tensions within, at and
+    beyond the bounds (signed zeros, NaN), and A and tau in any layout, read-only or not."""
+    from exo_controller.tension import _clip_fit
+    solver = TensionSolver(robot.nq, len(robot.cable_names), robot.tension_min,
+                           robot.tension_max)
+    rng = np.random.default_rng(31)
+    lo, hi = solver.t_min, solver.t_max
+    for k in range(3000):
+        q = rng.uniform(robot.lower, robot.upper)
+        jac, tau = robot.cable_jacobian(q), rng.normal(0.0, 5.0, robot.nq)
+        t = rng.uniform(lo - 20.0, hi + 20.0)
+        pick = rng.integers(0, t.size, 2)
+        if k % 3 == 0:
+            t[pick[0]] = rng.choice([lo[pick[0]], hi[pick[0]], 0.0, -0.0])
+        if k % 7 == 0:
+            t[pick[1]] = np.nan
+        if k % 2:
+            jac, tau = np.asfortranarray(jac), tau.copy()
+            jac.setflags(write=False)
+            tau.setflags(write=False)
+        expected_t, residual, margin = solver._clip_and_check(jac.tolist(), tau.tolist(),
+                                                              t.tolist())
+        got, fit = t.copy(), np.empty(2)
+        _clip_fit(jac, tau, lo, hi, got, fit)
+        assert got.tobytes() == np.array(expected_t).tobytes()
+        assert np.array([residual, margin]).tobytes() == fit.tobytes()
