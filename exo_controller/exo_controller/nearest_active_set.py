@@ -99,7 +99,7 @@ def _kernel_inputs(jacobian: np.ndarray, tau: np.ndarray, lo, hi, bounded: list,
 def _fit(jacobian, tau, lo, hi, x, fit):
     """fit = (max_i |A_i . x - tau_i|, min_j min(x_j - lo_j, hi_j - x_j)), each dot product
     summed in order from 0.0 and the extremes taken first-wins, as Python's sum, max and min
-    (first over x - lo, then over hi - x) in `tension.TensionSolver._residual_margin`."""
+    give them (first over x - lo, then over hi - x; tests/exo_controller/plain_checks.py)."""
     residual = -1.0
     for i in range(tau.shape[0]):
         s = 0.0

@@ -242,6 +242,19 @@ class StatePredictor:
         dt = stamp_s - last[2]
         if not 0.0 < dt <= self.max_horizon_s:
             return
+        read = self._read_off(last, dt)
+        if read is not None:
+            self._pending = (v_list, self._prediction[5], *read,
+                             dt / (dt + self.bias_time_constant_s), dt)
+        else:
+            v_pred = self._euler(last[0], last[1], last[2], dt, command_delay_s, self._bias)[1]
+            self._pending = (v_list, v_pred.reshape(-1, 1), -1, 0.0,
+                             dt / (dt + self.bias_time_constant_s), dt)
+
+    def _read_off(self, last: tuple, dt: float) -> Optional[tuple]:
+        """Where v_pred for a measurement `dt` after `last` lies in the last prediction's
+        substep velocities, (column k, fraction to column k + 1), if that prediction started
+        from `last` and reaches that far; else None (`observe` integrates)."""
         pred = self._prediction
         if (pred is not None and pred[0] == last[2] and dt <= pred[1] and pred[2] == last[0]
                 and pred[3] == last[1]):
@@ -249,12 +262,8 @@ class StatePredictor:
             k = int(x)
             if k > pred[6]:
                 k = pred[6]
-            self._pending = (v_list, pred[5], k, x - k, dt / (dt + self.bias_time_constant_s),
-                             dt)
-        else:
-            v_pred = self._euler(last[0], last[1], last[2], dt, command_delay_s, self._bias)[1]
-            self._pending = (v_list, v_pred.reshape(-1, 1), -1, 0.0,
-                             dt / (dt + self.bias_time_constant_s), dt)
+            return k, x - k
+        return None
 
     def _apply_pending(self) -> None:
         v_meas, trajectory, k, frac, alpha, dt = self._pending
@@ -290,36 +299,30 @@ class StatePredictor:
         if (observe and last is not None and self._pending is None and self._count
                 and type(q) is list and type(v) is list):
             dt = stamp_s - last[2]
-            pred = self._prediction
             horizon = until_s - stamp_s
             if horizon > self.max_horizon_s:
                 horizon = self.max_horizon_s
             n_steps = math.ceil(horizon / self.step_s - 1e-9)
             if n_steps < 1:
                 n_steps = 1
-            if (0.0 < dt <= self.max_horizon_s and pred is not None and pred[0] == last[2]
-                    and dt <= pred[1] and pred[2] == last[0] and pred[3] == last[1]
-                    and horizon > 0.0 and n_steps <= self.MODEL_SUBSTEPS):
-                x = dt / pred[4]
-                k = int(x)
-                if k > pred[6]:
-                    k = pred[6]
+            read = (self._read_off(last, dt) if 0.0 < dt <= self.max_horizon_s
+                    and horizon > 0.0 and n_steps <= self.MODEL_SUBSTEPS else None)
+            if read is not None:
+                previous = self._prediction[5]
                 self._last = (q, v, float(stamp_s))
                 h = horizon / n_steps
                 q_arr, v_arr = np.array(q, dtype=float), np.array(v, dtype=float)
                 if self._terms_key != (q, v):
-                    self._terms_key = (q, v)
-                    self._terms = (pin.computeMinverse(self.model, self.data, q_arr),
-                                   pin.nonLinearEffects(self.model, self.data, q_arr, v_arr))
+                    self._terms_key, self._terms = (q, v), self._evaluate(q_arr, v_arr)
                 minv, nle = self._terms
                 # the pair for this many substeps that does not hold the previous prediction
                 pair = self._trajectories[n_steps]
-                trajectory = pair[1] if pair[0] is pred[5] else pair[0]
+                trajectory = pair[1] if pair[0] is previous else pair[0]
                 # observe's bias update, then predict's substeps (as `_euler` makes them)
                 _segment(q_arr, v_arr, h, n_steps, stamp_s + 0.5 * h - command_delay_s,
                          self._sent_buf, self._tau_buf, self._count, self._history, -1, minv,
                          nle, self._bias, self._limits, self._friction, trajectory, 0, True,
-                         v_arr, pred[5], k, x - k, dt / (dt + self.bias_time_constant_s), dt,
+                         v_arr, previous, *read, dt / (dt + self.bias_time_constant_s), dt,
                          self.max_bias_rad_s2)
                 self._prediction = (stamp_s, horizon, q, v, h, trajectory, n_steps - 1)
                 return q_arr, v_arr, horizon

@@ -50,7 +50,7 @@ import enum
 import time
 from math import isfinite
 from dataclasses import dataclass
-from operator import mul, sub
+from operator import mul
 from typing import Optional
 
 import clarabel
@@ -90,8 +90,9 @@ _IN_TAU = numba.types.Array(numba.float64, 1, 'A', readonly=True)
 @njit(numba.void(_IN_A, _IN_TAU, numba.float64[::1], numba.float64[::1], numba.float64[::1],
                  numba.float64[::1]))
 def _clip_fit(jacobian, tau, lo, hi, t, fit):  # pragma: no cover (compiled)
-    """t clipped to [lo, hi] in place, and (max |A t - tau|, the margin) of it into fit: the
-    bits of `TensionSolver._clip_and_check` (`nearest_active_set._fit`)."""
+    """t clipped to [lo, hi] in place, and (max |A t - tau|, the margin) of it into fit, each
+    dot product summed in order and the extremes taken first-wins (`nearest_active_set._fit`):
+    the bits of the same clip and checks in plain Python floats."""
     for j in range(t.shape[0]):
         x = t[j]
         if x < lo[j]:
@@ -219,7 +220,7 @@ class TensionSolver:
         answer), for several torques on one A."""
         start = time.perf_counter()
         if self._polygon:
-            jac, tau, rows, tau_list = self._check_lists(jacobian, tau)
+            jac, tau = self._check_fast(jacobian, tau)
             split = nullspace_split_2d(jac, tau, self._svd_of(jac, svd))
             if split is not None:
                 tensions, status = self._polygon_2d(split)
@@ -228,8 +229,7 @@ class TensionSolver:
                     if result is not None:
                         return result
                 elif status is None:
-                    return self._solve_nearest(jac, tau, rows, tau_list, start, defer_nearest,
-                                               split)
+                    return self._solve_nearest(jac, tau, start, defer_nearest, split)
         else:
             jac, tau = self._check(jacobian, tau)
         self._deferring = defer_nearest
@@ -278,8 +278,8 @@ class TensionSolver:
             return None, None
         return (None, 'general') if isinstance(t, str) else (t, 'polygon min_sum')
 
-    def _solve_nearest(self, jac, tau, rows, tau_list, start, defer_nearest, split):
-        """`_nearest` and `_result` with the checks in plain floats (None when deferred); BVLS
+    def _solve_nearest(self, jac, tau, start, defer_nearest, split):
+        """`_nearest` and `_result` with the compiled checks (None when deferred); BVLS
         starts from the split's T_bar, its own first step, and first from the bounds that
         proved the polygon empty (accepted only at the unique minimiser, scipy's T)."""
         if defer_nearest:
@@ -298,14 +298,13 @@ class TensionSolver:
                 x = _bvls(jac, tau, lo, hi, x0=t_bar, bounded=certificate, active_set=False)
             if x is None:
                 x = _bvls(jac, tau, lo, hi, x0=t_bar)
-            t, residual, margin = self._clip_and_check(rows, tau_list, x)
+            t, residual, margin = self._clipped_fit(jac, tau, x)
         if not isfinite(residual + margin):
             tensions, feasible, status = self._nearest(jac, tau)
             return self._result(jac, tau, tensions, feasible, status, start)
         feasible = residual <= self.residual_tol_nm
-        arr = t if found is not None else np.array(t)
-        arr.setflags(write=False)
-        return AllocationResult(tensions_n=arr, feasible=feasible, residual_nm=residual,
+        t.setflags(write=False)
+        return AllocationResult(tensions_n=t, feasible=feasible, residual_nm=residual,
                                 margin_n=margin, method=self._method_name,
                                 solve_time_s=time.perf_counter() - start,
                                 status='feasible: bvls' if feasible else 'infeasible: bvls')
@@ -671,39 +670,31 @@ class TensionSolver:
             raise ControllerInputError(f'tau={tau_arr} is not finite')
         return jac, tau_arr
 
-    def _check_lists(self, jacobian, tau):
-        """`_check`, also returning A and tau as lists; the finiteness test on their sum (inf
+    def _check_fast(self, jacobian, tau):
+        """`_check` with the finiteness test on the sum of A's and tau's entries as floats (inf
         or nan in any entry makes it non-finite), `_check`'s own when that fails."""
         jac = np.asarray(jacobian, dtype=float)
         tau_arr = np.asarray(tau, dtype=float)
         if jac.shape != self._shape or tau_arr.shape != self._shape[:1]:
             self._check(jac, tau_arr)
-        rows, tau_list = jac.tolist(), tau_arr.tolist()
-        if not isfinite(sum(map(sum, rows)) + sum(tau_list)):
+        if not isfinite(sum(map(sum, jac.tolist())) + sum(tau_arr.tolist())):
             self._check(jac, tau_arr)
-        return jac, tau_arr, rows, tau_list
+        return jac, tau_arr
 
-    def _clip_and_check(self, rows, tau_list, tensions):
-        """Tensions clipped to the bounds, max |A T - tau| and the margin, in plain floats."""
-        lo, hi = self._lo, self._hi
-        t = [low if x < low else high if x > high else x for x, low, high in zip(tensions, lo, hi)]
-        return (t, *self._residual_margin(rows, tau_list, t))
-
-    def _residual_margin(self, rows, tau_list, t):
-        """max |A T - tau| [N m] and the margin [N] of tensions T within the bounds, in plain
-        floats."""
-        margin = min(min(map(sub, t, self._lo)), min(map(sub, self._hi, t)))
-        return max([abs(sum(map(mul, row, t)) - b) for row, b in zip(rows, tau_list)]), margin
-
-    def _result_2d(self, jac, tau, tensions, status, start):
-        """`_result` for a polygon solution (a list or an array, not changed); None when its
-        residual is above half the tolerance (then A T_bar = tau may not hold: the general
-        path decides, as it did before the residual of T_bar was left out of the split). The
-        clip and the checks are `_clip_and_check`'s, compiled (`_clip_fit`)."""
+    def _clipped_fit(self, jac, tau, tensions):
+        """Tensions (a list or an array, not changed) clipped to the bounds as a new array, max
+        |A T - tau| [N m] and the margin [N] within the bounds (compiled: `_clip_fit`)."""
         arr = np.array(tensions, dtype=float)
         fit = self._fit
         _clip_fit(jac, tau, self.t_min, self.t_max, arr, fit)
         residual, margin = fit.tolist()
+        return arr, residual, margin
+
+    def _result_2d(self, jac, tau, tensions, status, start):
+        """`_result` for a polygon solution; None when its residual is above half the
+        tolerance (then A T_bar = tau may not hold: the general path decides, as it did before
+        the residual of T_bar was left out of the split)."""
+        arr, residual, margin = self._clipped_fit(jac, tau, tensions)
         if not (residual <= 0.5 * self.residual_tol_nm and isfinite(margin)):
             return None
         arr.setflags(write=False)

@@ -333,8 +333,9 @@ def test_compiled_kernel_gives_the_bits_of_its_python_source(robot):
 
 
 def test_the_fit_is_the_allocators_plain_float_residual_and_margin(robot):
-    """nearest_with_fit's residual and margin: the bits of the allocator's plain-float
-    _residual_margin on the same tensions."""
+    """nearest_with_fit's residual and margin: the bits of the allocator's checks in plain
+    floats (plain_checks.residual_margin) on the same tensions."""
+    from plain_checks import residual_margin
     from exo_controller.tension import TensionSolver
     solver = TensionSolver(4, 6, robot.tension_min, robot.tension_max)
     checked = 0
@@ -344,7 +345,7 @@ def test_the_fit_is_the_allocators_plain_float_residual_and_margin(robot):
             continue
         t, residual, margin = found
         assert t.tolist() == nearest_active_set(jac, tau, solver._lo, solver._hi, certificate)
-        assert (residual, margin) == solver._residual_margin(jac.tolist(), tau.tolist(),
-                                                             t.tolist())
+        assert (residual, margin) == residual_margin(solver._lo, solver._hi, jac.tolist(),
+                                                     tau.tolist(), t.tolist())
         checked += 1
     assert checked >= 50

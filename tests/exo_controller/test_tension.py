@@ -272,9 +272,11 @@ def test_allocation_result_is_a_frozen_dataclass_with_a_default_scale():
 
 
 def test_the_compiled_clip_and_check_is_the_plain_float_one(robot):
-    """`_result_2d`'s compiled clip and checks (`_clip_fit`) against `_clip_and_check` in plain
-    floats: the same tensions, residual and margin, bits, on random tensions within, at and
-    beyond the bounds (signed zeros, NaN), and A and tau in any layout, read-only or not."""
+    """The allocator's compiled clip and checks (`_clip_fit`) against the same in plain floats
+    (plain_checks.clip_and_check): the same tensions, residual and margin, bits, on random
+    tensions within, at and beyond the bounds (signed zeros, NaN), and A and tau in any
+    layout, read-only or not."""
+    from plain_checks import clip_and_check
     from exo_controller.tension import _clip_fit
     solver = TensionSolver(robot.nq, len(robot.cable_names), robot.tension_min,
                            robot.tension_max)
@@ -293,8 +295,8 @@ def test_the_compiled_clip_and_check_is_the_plain_float_one(robot):
             jac, tau = np.asfortranarray(jac), tau.copy()
             jac.setflags(write=False)
             tau.setflags(write=False)
-        expected_t, residual, margin = solver._clip_and_check(jac.tolist(), tau.tolist(),
-                                                              t.tolist())
+        expected_t, residual, margin = clip_and_check(solver._lo, solver._hi, jac.tolist(),
+                                                      tau.tolist(), t.tolist())
         got, fit = t.copy(), np.empty(2)
         _clip_fit(jac, tau, lo, hi, got, fit)
         assert got.tobytes() == np.array(expected_t).tobytes()
